@@ -1,0 +1,9 @@
+"""Exceptions that carry a message meant for the user."""
+
+
+class EvoskillError(Exception):
+    """Base class: the message says what was wrong and where."""
+
+
+class DatasetError(EvoskillError, ValueError):
+    """A dataset folder, its dataset.toml or one of its recordings is malformed."""
