@@ -1,0 +1,167 @@
+"""Gaussian (mixture) emission densities and their Baum-Welch re-estimation.
+
+Components are indexed state-major, ``c = state * n_mix + mix``, and every array carries a
+leading restart axis K.  Covariance parameters per component:
+
+* ``"diag"``: variances (K, C, D)
+* ``"full"``: matrices (K, C, D, D)
+* ``"spherical"``: one variance (K, C)
+
+The M-step maximises the expected complete log-likelihood subject to every covariance
+eigenvalue being at least ``min_covar``: for a Gaussian that constrained maximiser is the
+sample covariance with its eigenvalues clipped at the floor (for diagonal and spherical models,
+the variances clipped).  Being an exact constrained maximiser, it keeps EM monotone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import linalg
+
+COVARIANCE_TYPES = ("diag", "full", "spherical")
+LOG_2PI = np.log(2.0 * np.pi)
+
+
+def log_density(X, X2, means, covars, kind):
+    """Log N(x_t; mu_c, Sigma_c) for all samples and components: (K, n, C).
+
+    ``X2`` is ``X ** 2`` (reused across iterations).
+    """
+    K, C, D = means.shape
+    if kind == "full":
+        return _log_density_full(X, means, covars)
+    if kind == "diag":
+        precision = 1.0 / covars
+        log_det = np.log(covars).sum(axis=-1)
+        quadratic = (np.matmul(X2, precision.transpose(0, 2, 1))
+                     - 2.0 * np.matmul(X, (means * precision).transpose(0, 2, 1))
+                     + (means ** 2 * precision).sum(axis=-1)[:, None, :])
+    else:
+        precision = 1.0 / covars
+        log_det = D * np.log(covars)
+        quadratic = ((X2.sum(axis=1)[None, :, None]
+                      - 2.0 * np.matmul(X, means.transpose(0, 2, 1))
+                      + (means ** 2).sum(axis=-1)[:, None, :]) * precision[:, None, :])
+    # The expanded square can round slightly below zero for a sample at a mean.
+    np.maximum(quadratic, 0.0, out=quadratic)
+    return -0.5 * (D * LOG_2PI + log_det[:, None, :] + quadratic)
+
+
+def _log_density_full(X, means, covars):
+    K, C, D = means.shape
+    cholesky = np.linalg.cholesky(covars)
+    out = np.empty((K, X.shape[0], C))
+    identity = np.eye(D)
+    for k in range(K):
+        for c in range(C):
+            # ||L^-1 (x - mu)||^2 with Sigma = L L^T
+            whiten = linalg.solve_triangular(cholesky[k, c], identity, lower=True).T
+            projected = X @ whiten
+            projected -= means[k, c] @ whiten
+            out[k, :, c] = np.einsum("nd,nd->n", projected, projected)
+    log_det = 2.0 * np.log(np.diagonal(cholesky, axis1=-2, axis2=-1)).sum(axis=-1)
+    return -0.5 * (D * LOG_2PI + log_det[:, None, :] + out)
+
+
+def mixture_log_prob(log_components, log_weights):
+    """State log-densities (K, n, N) and component responsibilities within states.
+
+    ``log_components`` is (K, n, N * M), ``log_weights`` (K, N, M).  Responsibilities are
+    None for a single component per state.
+    """
+    K, n, C = log_components.shape
+    N, M = log_weights.shape[1:]
+    if M == 1:
+        return log_components, None
+    joint = log_components.reshape(K, n, N, M) + log_weights[:, None]
+    peak = joint.max(axis=-1, keepdims=True)
+    total = np.exp(joint - peak).sum(axis=-1, keepdims=True)
+    log_state = np.log(total) + peak
+    return log_state[..., 0], np.exp(joint - log_state)
+
+
+def moments(X, X2, posterior, kind):
+    """Occupancy (K, C), first (K, C, D) and second moments of the data per component."""
+    occupancy = posterior.sum(axis=1)
+    weighted_t = posterior.transpose(0, 2, 1)
+    first = np.matmul(weighted_t, X)
+    if kind == "full":
+        K, C = occupancy.shape
+        second = np.empty((K, C, X.shape[1], X.shape[1]))
+        for k in range(K):
+            for c in range(C):
+                second[k, c] = (X * posterior[k, :, c, None]).T @ X
+    else:
+        second = np.matmul(weighted_t, X2)
+    return occupancy, first, second
+
+
+def maximise(occupancy, first, second, kind, min_covar):
+    """Means and floored covariances from moments (Rabiner eqs. 53-54 / thesis 3.1.7).
+
+    Components with zero occupancy get finite placeholders; callers re-seed them.
+    """
+    count = np.maximum(occupancy, np.finfo(float).tiny)[..., None]
+    means = first / count
+    if kind == "full":
+        scatter = second / count[..., None] - means[..., :, None] * means[..., None, :]
+        scatter = 0.5 * (scatter + np.swapaxes(scatter, -1, -2))
+        return means, floor_full(scatter, min_covar)
+    variances = np.maximum(second / count - means ** 2, 0.0)
+    if kind == "spherical":
+        variances = variances.mean(axis=-1)
+    return means, np.maximum(variances, min_covar)
+
+
+def floor_full(matrices, min_covar):
+    """Clip the eigenvalues of symmetric matrices (..., D, D) at ``min_covar``."""
+    lowest = np.linalg.eigvalsh(matrices)[..., 0]
+    needs = lowest < min_covar
+    if needs.any():
+        values, vectors = np.linalg.eigh(matrices[needs])
+        values = np.maximum(values, min_covar)
+        matrices = matrices.copy()
+        matrices[needs] = (vectors * values[..., None, :]) @ np.swapaxes(vectors, -1, -2)
+    return matrices
+
+
+def data_covariance(X, kind, min_covar):
+    """Covariance parameter of the whole data set, floored: one component's worth."""
+    if X.shape[0] > 1:
+        full = np.atleast_2d(np.cov(X, rowvar=False))
+    else:
+        full = np.zeros((X.shape[1], X.shape[1]))
+    if kind == "full":
+        return floor_full(full, min_covar)
+    variances = np.maximum(np.diag(full), min_covar)
+    return variances if kind == "diag" else np.maximum(variances.mean(), min_covar)
+
+
+def full_matrices(covars, kind, n_features):
+    """Covariance parameters as (..., D, D) matrices."""
+    if kind == "full":
+        return covars
+    if kind == "diag":
+        return covars[..., :, None] * np.eye(n_features)
+    return covars[..., None, None] * np.eye(n_features)
+
+
+def check_covars(covars, kind, shape_prefix, n_features):
+    """Validate user-set covariance parameters; returns them as a float array."""
+    covars = np.asarray(covars, dtype=float)
+    expected = {"diag": shape_prefix + (n_features,),
+                "full": shape_prefix + (n_features, n_features),
+                "spherical": shape_prefix}[kind]
+    if covars.shape != expected:
+        raise ValueError(f"covars_ for covariance={kind!r} must have shape {expected}, "
+                         f"got {covars.shape}")
+    if not np.all(np.isfinite(covars)):
+        raise ValueError("covars_ contains NaN or infinity")
+    if kind == "full":
+        if not np.allclose(covars, np.swapaxes(covars, -1, -2)):
+            raise ValueError("full covars_ must be symmetric")
+        if np.linalg.eigvalsh(covars).min() <= 0:
+            raise ValueError("full covars_ must be positive definite")
+    elif covars.min() <= 0:
+        raise ValueError(f"{kind} covars_ must be positive")
+    return covars

@@ -1,0 +1,286 @@
+"""GaussianHMM: Baum-Welch Gaussian (mixture) HMMs with topologies (thesis 3.1.7, 4.8)."""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
+
+from . import emissions, em, kernels
+from .init import INIT_METHODS, initial_params
+from .sequences import prepare
+from .topology import make_topology
+
+
+class GaussianHMM(BaseEstimator):
+    """Hidden Markov model with Gaussian or Gaussian-mixture emissions.
+
+    Parameters
+    ----------
+    n_states : int
+        Number of emission states (qualitative states).  For ``topology="symmetric"`` the
+        hidden chain has ``2 * n_states - 1`` positions that visit the emission states
+        ``0 .. n_states-1 .. 0``; otherwise hidden positions and emission states coincide.
+    covariance : {"diag", "full", "spherical"}
+    n_mix : int
+        Gaussian components per emission state.
+    topology : str, boolean (n_states, n_states) mask or Topology
+        ``"ergodic"``, ``"left-right"``, ``"bakis"``, ``"cyclic"``, ``"symmetric"``; see
+        :mod:`evoskill.hmm.topology`.  Zeros of the transition mask stay zero.
+    max_iter : int
+        Maximum number of Baum-Welch iterations.
+    tol : float or None
+        Stop when the log-likelihood gains less than ``tol`` in an iteration; None runs
+        exactly ``max_iter`` iterations.
+    min_covar : float
+        Floor on covariance eigenvalues (variances for diag / spherical).
+    n_restarts : int
+        Initialisations fitted side by side; the one with the highest final log-likelihood
+        is kept.  With ``init_means`` the first restart starts from them.
+    init : {"k-means++", "random"}
+        How restarts without given means seed the emission means (k-means++ seeding or
+        random samples).  For chain topologies the seeds are put in chain order by the mean
+        relative time of the samples nearest to each.
+    random_state : None, int, numpy Generator or RandomState
+    warm_start : bool
+        If True and the model has parameters (fitted or set by hand), ``fit`` continues
+        from them instead of initialising (one parameter set, restarts are ignored).
+
+    Attributes
+    ----------
+    startprob_ : (n_hidden,)
+    transmat_ : (n_hidden, n_hidden)
+    means_ : (n_states, n_features), or (n_states, n_mix, n_features) if n_mix > 1
+    covars_ : per covariance type, with the same leading axes as ``means_`` minus features:
+        diag (..., n_features), full (..., n_features, n_features), spherical (...)
+    weights_ : (n_states, n_mix) mixture weights
+    n_iter_ : int, iterations run by the kept restart
+    history_ : (n_iter_,) total log-likelihood before each M-step.  Never decreases beyond
+        round-off, except at an iteration that re-seeded a component whose expected
+        occupancy fell below ``em.MIN_OCCUPANCY`` samples.
+    n_features_in_ : int
+    topology_ : Topology
+    """
+
+    def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
+                 max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, init="k-means++",
+                 random_state=None, warm_start=False):
+        self.n_states = n_states
+        self.covariance = covariance
+        self.n_mix = n_mix
+        self.topology = topology
+        self.max_iter = max_iter
+        self.tol = tol
+        self.min_covar = min_covar
+        self.n_restarts = n_restarts
+        self.init = init
+        self.random_state = random_state
+        self.warm_start = warm_start
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, X, lengths=None, init_means=None):
+        """Baum-Welch on all sequences of ``X`` (concatenated, split by ``lengths``).
+
+        ``init_means`` (n_means, n_features) seeds the first restart's emission means
+        (see :func:`evoskill.hmm.init.seeds_from_given` for a row count other than
+        ``n_states``).  Chain topologies need every sequence long enough to reach the last
+        position (``topology_.min_length`` samples).
+        """
+        self._check_hyperparameters()
+        topology = make_topology(self.topology, self.n_states)
+        sequences = prepare(X, lengths)
+        short = np.flatnonzero(sequences.lengths < topology.min_length)
+        if short.size:
+            raise ValueError(
+                f"the {topology.name} topology with {topology.n_hidden} hidden positions needs "
+                f"sequences of at least {topology.min_length} samples; sequence {short[0]} has "
+                f"{sequences.lengths[short[0]]}")
+        # Shift the data to its mean so that the expanded squares stay accurate.
+        origin = sequences.X.mean(axis=0)
+        X_fit = sequences.X - origin
+        X2 = X_fit ** 2
+        base_covars = emissions.data_covariance(X_fit, self.covariance, self.min_covar)
+        if self.warm_start and self._has_params():
+            params = self._params(topology, origin)
+        else:
+            rng = _generator(self.random_state)
+            given = None if init_means is None else np.asarray(init_means, float) - origin
+            params = initial_params(X_fit, sequences, topology, self.covariance, self.n_mix,
+                                    self.min_covar, self.init, given, self.n_restarts, rng)
+        history = self._baum_welch(params, sequences, X_fit, X2, topology, base_covars)
+        best = int(np.argmax([h[-1] if h else -np.inf for h in history]))
+        self._set_params(params.take([best]), topology, origin, sequences.X.shape[1])
+        self.history_ = np.array(history[best])
+        self.n_iter_ = len(history[best])
+        return self
+
+    def _baum_welch(self, params, sequences, X, X2, topology, base_covars):
+        n_sets = params.startprob.shape[0]
+        history = [[] for _ in range(n_sets)]
+        active = np.arange(n_sets)
+        for _ in range(self.max_iter):
+            current = params.take(active)
+            stats = em.expectations(current, sequences, X, X2, topology, self.covariance)
+            params.put(active, em.maximisation(current, stats, X, X2, self.covariance,
+                                               self.min_covar, base_covars))
+            still = np.ones(active.size, dtype=bool)
+            for position, (k, loglik) in enumerate(zip(active, stats.loglik.sum(axis=1))):
+                history[k].append(float(loglik))
+                if self.tol is not None and len(history[k]) > 1:
+                    still[position] = history[k][-1] - history[k][-2] >= self.tol
+            active = active[still]
+            if active.size == 0:
+                break
+        return history
+
+    # ------------------------------------------------------------------ inference
+    def score(self, X, lengths=None):
+        """Total log-likelihood of all sequences."""
+        return float(self.score_sequences(X, lengths).sum())
+
+    def score_sequences(self, X, lengths=None):
+        """Log-likelihood of each sequence, (n_sequences,)."""
+        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
+        return em.loglikelihood(params, sequences, X_model, X2, topology, self.covariance)[0]
+
+    def score_samples(self, X, lengths=None):
+        """Total log-likelihood and emission-state posteriors (n_samples, n_states)."""
+        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
+        stats = em.expectations(params, sequences, X_model, X2, topology, self.covariance)
+        posterior = stats.component_posterior[0]
+        if self.n_mix > 1:
+            posterior = posterior.reshape(posterior.shape[0], self.n_states, -1).sum(-1)
+        return float(stats.loglik.sum()), posterior
+
+    def predict_proba(self, X, lengths=None):
+        """Posterior probability of each emission state at each sample (gamma)."""
+        return self.score_samples(X, lengths)[1]
+
+    def decode(self, X, lengths=None, *, hidden=False):
+        """Viterbi: total log-probability of the best paths and the state path.
+
+        The path holds emission-state ids, or hidden chain positions if ``hidden`` (they
+        differ only for tied topologies such as ``symmetric``).
+        """
+        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
+        log_hidden, _ = em.hidden_log_density(params, X_model, X2, topology, self.covariance)
+        log_b, shift = em.shifted(log_hidden)
+        log_prob, paths = kernels.viterbi(sequences.pad(log_b)[0], params.startprob[0],
+                                          params.transmat[0], sequences.lengths)
+        path = paths.reshape(-1)[sequences.flat_index]
+        log_prob = float((log_prob + sequences.sum_per_sequence(shift)[0]).sum())
+        return log_prob, path if hidden else topology.emission_of[path]
+
+    def predict(self, X, lengths=None):
+        """Viterbi emission-state path."""
+        return self.decode(X, lengths)[1]
+
+    def sample(self, n_samples=1, random_state=None):
+        """One sequence of ``n_samples`` from the model: (X, emission-state path)."""
+        check_is_fitted(self, "means_")
+        topology = make_topology(self.topology, self.n_states)
+        params = self._params(topology, np.zeros(self.n_features_in_))
+        rng = _generator(self.random_state if random_state is None else random_state)
+        H = topology.n_hidden
+        hidden = np.empty(n_samples, dtype=np.intp)
+        hidden[0] = rng.choice(H, p=params.startprob[0])
+        for t in range(1, n_samples):
+            hidden[t] = rng.choice(H, p=params.transmat[0, hidden[t - 1]])
+        states = topology.emission_of[hidden]
+        mix = np.array([rng.choice(self.n_mix, p=params.weights[0, s]) for s in states])
+        component = states * self.n_mix + mix
+        D = self.n_features_in_
+        factors = np.linalg.cholesky(
+            emissions.full_matrices(params.covars[0], self.covariance, D))
+        noise = np.einsum("nij,nj->ni", factors[component], rng.standard_normal((n_samples, D)))
+        return params.means[0, component] + noise, states
+
+    # ------------------------------------------------------------------ parameters
+    def _inference_inputs(self, X, lengths):
+        check_is_fitted(self, "means_")
+        topology = make_topology(self.topology, self.n_states)
+        n_features = np.shape(self.means_)[-1]
+        sequences = prepare(X, lengths, n_features=n_features)
+        # Work relative to the model's centre of mass, for accurate expanded squares.
+        origin = np.mean(np.reshape(self.means_, (-1, n_features)), axis=0)
+        params = self._params(topology, origin)
+        X_model = sequences.X - origin
+        return sequences, params, topology, X_model, X_model ** 2
+
+    def _has_params(self):
+        return all(hasattr(self, name)
+                   for name in ("startprob_", "transmat_", "means_", "covars_"))
+
+    def _params(self, topology, origin) -> em.Params:
+        """Current attributes, validated, as a one-set Params relative to ``origin``."""
+        H, N, M = topology.n_hidden, self.n_states, self.n_mix
+        startprob = _check_distribution(self.startprob_, (H,), "startprob_")
+        transmat = _check_distribution(self.transmat_, (H, H), "transmat_")
+        D = np.shape(self.means_)[-1]
+        mixture_axes = (N,) if M == 1 else (N, M)
+        means = np.asarray(self.means_, dtype=float)
+        if means.shape != mixture_axes + (D,) or not np.all(np.isfinite(means)):
+            raise ValueError(f"means_ must be a finite array of shape {mixture_axes + (D,)}, "
+                             f"got {means.shape}")
+        covars = emissions.check_covars(self.covars_, self.covariance, mixture_axes, D)
+        if hasattr(self, "weights_"):
+            weights = _check_distribution(self.weights_, (N, M), "weights_")
+        elif M == 1:
+            weights = np.ones((N, 1))
+        else:
+            raise ValueError("weights_ must be set for a mixture model (n_mix > 1)")
+        C = N * M
+        return em.Params(startprob[None], transmat[None], weights[None],
+                         (means.reshape(C, D) - origin)[None],
+                         covars.reshape((C,) + covars.shape[len(mixture_axes):])[None])
+
+    def _set_params(self, params, topology, origin, n_features):
+        N, M = self.n_states, self.n_mix
+        mixture_axes = (N,) if M == 1 else (N, M)
+        self.startprob_ = params.startprob[0]
+        self.transmat_ = params.transmat[0]
+        self.weights_ = params.weights[0]
+        self.means_ = (params.means[0] + origin).reshape(mixture_axes + (n_features,))
+        covars = params.covars[0]
+        self.covars_ = covars.reshape(mixture_axes + covars.shape[1:])
+        self.n_features_in_ = n_features
+        self.topology_ = topology
+
+    def _check_hyperparameters(self):
+        _check_int("n_states", self.n_states, 1)
+        _check_int("n_mix", self.n_mix, 1)
+        _check_int("max_iter", self.max_iter, 1)
+        _check_int("n_restarts", self.n_restarts, 1)
+        if self.covariance not in emissions.COVARIANCE_TYPES:
+            raise ValueError(f"covariance must be one of {emissions.COVARIANCE_TYPES}, got "
+                             f"{self.covariance!r}")
+        if self.init not in INIT_METHODS:
+            raise ValueError(f"init must be one of {INIT_METHODS}, got {self.init!r}")
+        if self.tol is not None and not (np.isfinite(self.tol) and self.tol >= 0):
+            raise ValueError(f"tol must be a non-negative number or None, got {self.tol!r}")
+        if not (np.isfinite(self.min_covar) and self.min_covar > 0):
+            raise ValueError(f"min_covar must be positive, got {self.min_covar!r}")
+
+
+def _check_int(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def _check_distribution(values, shape, name):
+    values = np.asarray(values, dtype=float)
+    if values.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {values.shape}")
+    if not np.all(np.isfinite(values)) or values.min() < 0:
+        raise ValueError(f"{name} must hold finite non-negative probabilities")
+    if not np.allclose(values.sum(axis=-1), 1.0):
+        raise ValueError(f"{name} must sum to 1 along its last axis")
+    return values
+
+
+def _generator(random_state):
+    if isinstance(random_state, np.random.RandomState):
+        return np.random.default_rng(random_state.randint(2 ** 32, dtype=np.uint64))
+    return np.random.default_rng(random_state)
+
+
