@@ -1,0 +1,83 @@
+"""Input validation at the boundary of the clustering estimators."""
+
+from numbers import Integral, Real
+
+import numpy as np
+
+
+def check_samples(X, name="X"):
+    """Return ``X`` as a C-contiguous float64 array of shape (n_samples, n_features).
+
+    Raises ValueError naming the problem: wrong shape, no samples or features, NaN or inf.
+    """
+    try:
+        array = np.array(X, dtype=np.float64, order="C")
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a numeric array of shape (n_samples, n_features): {error}") from None
+    if array.ndim != 2:
+        raise ValueError(
+            f"{name} must be a 2-D array of shape (n_samples, n_features), got {array.ndim}-D "
+            f"with shape {array.shape}; reshape a single feature with X.reshape(-1, 1)"
+        )
+    if array.shape[0] == 0 or array.shape[1] == 0:
+        raise ValueError(f"{name} must have at least one sample and one feature, got shape {array.shape}")
+    if np.isnan(array).any():
+        rows = np.flatnonzero(np.isnan(array).any(axis=1))
+        raise ValueError(f"{name} contains NaN in {rows.size} sample(s), first at row {rows[0]}; "
+                         "impute or drop them before clustering")
+    if not np.isfinite(array).all():
+        rows = np.flatnonzero(~np.isfinite(array).all(axis=1))
+        raise ValueError(f"{name} contains infinite values in {rows.size} sample(s), first at row {rows[0]}")
+    return array
+
+
+def check_features_match(X, n_features, name="X"):
+    """Validate new samples against the number of features seen in ``fit``."""
+    array = check_samples(X, name)
+    if array.shape[1] != n_features:
+        raise ValueError(f"{name} has {array.shape[1]} features, but the estimator was fitted with {n_features}")
+    return array
+
+
+def check_int(value, name, minimum):
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def check_real(value, name, low=-np.inf, high=np.inf, low_inclusive=True, high_inclusive=True):
+    if isinstance(value, bool) or not isinstance(value, Real) or not np.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    below = value < low if low_inclusive else value <= low
+    above = value > high if high_inclusive else value >= high
+    if below or above:
+        left, right = "[" if low_inclusive else "(", "]" if high_inclusive else ")"
+        raise ValueError(f"{name} must be in {left}{low}, {high}{right}, got {value!r}")
+    return float(value)
+
+
+def check_tol(value, name="tol"):
+    """``None`` (run every iteration) or a positive number."""
+    if value is None:
+        return None
+    return check_real(value, name, low=0.0, low_inclusive=False)
+
+
+def check_choice(value, name, choices):
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
+def check_cluster_count(n_clusters, n_samples, name="n_clusters"):
+    if n_clusters > n_samples:
+        raise ValueError(f"{name}={n_clusters} exceeds the number of samples ({n_samples}); "
+                         f"use at most {n_samples} clusters or provide more data")
+
+
+def check_initial_centers(init, n_clusters, n_features, name="init"):
+    centers = check_samples(init, name)
+    if centers.shape != (n_clusters, n_features):
+        raise ValueError(f"{name} must have shape ({n_clusters}, {n_features}) = (n_clusters, n_features), "
+                         f"got {centers.shape}")
+    return centers
