@@ -3,14 +3,17 @@
 A metric object is built once per fit from the training samples and then asked, every
 iteration, for the squared distances to the current prototypes. Internally every matrix is
 cluster-major, shape (n_clusters, n_samples): reductions over clusters then run along
-contiguous rows, which is several times faster than along a short last axis. Every norm is a quadratic form ``(x - v)^T A (x - v)`` with ``A = L L^T``; the
-fitted factors ``L`` (``norm_factors_`` on the estimators) are all that prediction needs:
+contiguous rows, which is several times faster than along a short last axis.
+
+Every norm is a quadratic form ``(x - v)^T A (x - v)`` with ``A = L L^T``; the fitted
+factors ``L`` (``norm_factors_`` on the estimators) are all that prediction needs:
 
 - ``"euclidean"``: ``A = I``, factors ``None``;
 - ``"mahalanobis"``: one ``A`` = inverse covariance of the training data, factor of shape
   (n_features, rank) (a pseudo-inverse: directions without variance are ignored);
 - ``"gk"``: Gustafson-Kessel, one ``A_i = det(F_i)^(1/d) F_i^-1`` per cluster from its fuzzy
-  covariance ``F_i``, factors of shape (n_clusters, n_features, n_features).
+  covariance ``F_i`` within the subspace the data span (rank r), factors of shape
+  (n_clusters, n_features, r).
 """
 
 import copy
@@ -127,17 +130,25 @@ class Mahalanobis(Euclidean):
 class GustafsonKessel(Euclidean):
     """Per-cluster norms from fuzzy covariances (Gustafson & Kessel 1979, cluster volume 1).
 
-    Without weights (the first membership computation) the distances are Euclidean.
+    Works in the subspace the training data span, so a feature without variance (a constant
+    channel) neither distorts the volume normalisation nor the distances. Without weights
+    (the first membership computation) the distances are Euclidean.
     """
 
+    def __init__(self, X):
+        centred = X - X.mean(axis=0)
+        self._basis = _spanned_basis(centred.T @ centred / X.shape[0])
+        self.norm_factors = None
+        self._set_samples(X @ self._basis)
+
     def __call__(self, centers, weights=None, out=None):
+        centred_centers = centers @ self._basis - self.offset
         if weights is None:
             self.norm_factors = None
-            return super().__call__(centers, out=out)
-        centred_centers = centers - self.offset
-        n_clusters, n_features = centers.shape
+            return self._from_centred(centred_centers, out)
+        n_clusters, n_dims = centred_centers.shape
         d2 = np.empty((n_clusters, self.samples.shape[0])) if out is None else out
-        self.norm_factors = np.empty((n_clusters, n_features, n_features))
+        self.norm_factors = np.empty((n_clusters, self._basis.shape[0], n_dims))
         # each cluster has its own norm matrix, so this loop over clusters is inherent to GK
         for i in range(n_clusters):
             diff = self.samples - centred_centers[i]
@@ -145,22 +156,35 @@ class GustafsonKessel(Euclidean):
             if total > 0.0:
                 covariance = (diff * weights[i, :, None]).T @ diff / total
             else:
-                covariance = np.zeros((n_features, n_features))
-            self.norm_factors[i] = _gk_factor(covariance)
-            d2[i] = _quadratic_form(diff, self.norm_factors[i])
+                covariance = np.zeros((n_dims, n_dims))
+            factor = _gk_factor(covariance)
+            self.norm_factors[i] = self._basis @ factor
+            d2[i] = _quadratic_form(diff, factor)
         return np.maximum(d2, FLOOR, out=d2)
+
+
+def _spanned_basis(covariance):
+    """Orthonormal basis (n_features, rank) of the directions in which the data vary."""
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    return eigenvectors[:, eigenvalues > _null_cutoff(eigenvalues)]
+
+
+def _null_cutoff(eigenvalues):
+    """numpy's pinv cut-off: eigenvalues below it are rounding noise."""
+    return max(eigenvalues[-1], 0.0) * len(eigenvalues) * np.finfo(np.float64).eps
 
 
 def _whitening_factor(covariance):
     """``L`` with ``L L^T`` = pseudo-inverse of ``covariance`` (numpy's pinv cut-off)."""
     eigenvalues, eigenvectors = np.linalg.eigh(covariance)
-    cutoff = max(eigenvalues[-1], 0.0) * covariance.shape[0] * np.finfo(np.float64).eps
-    keep = eigenvalues > cutoff
+    keep = eigenvalues > _null_cutoff(eigenvalues)
     return eigenvectors[:, keep] / np.sqrt(eigenvalues[keep])
 
 
 def _gk_factor(covariance):
     """``L`` with ``L L^T = det(F)^(1/d) F^-1`` after capping the condition number of ``F``."""
+    if covariance.size == 0:
+        return np.eye(0)
     eigenvalues, eigenvectors = np.linalg.eigh(covariance)
     largest = eigenvalues[-1]
     if not largest > 0.0:

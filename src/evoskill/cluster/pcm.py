@@ -35,10 +35,9 @@ class PCM(ClusterMixin, BaseEstimator):
 
     ``mode="extract"`` is the thesis's remedy for coincident clusters (3.1.4): run PCM to
     convergence, take the densest cluster (largest cardinality ``sum_j u_ij``), remove the
-    samples distinctly assigned to it (it is their largest typicality, ahead of the second
-    largest by at least ``margin``, and at least ``cutoff``), rerun on the remaining samples
-    with one cluster fewer, and repeat until ``n_clusters`` clusters are extracted or no
-    samples are left.
+    samples distinctly assigned to it (see :func:`distinct_members`), rerun on the remaining
+    samples with one cluster fewer, and repeat for ``n_clusters`` rounds or until no samples
+    are left. A round whose densest cluster claims no sample distinctly extracts nothing.
 
     Parameters
     ----------
@@ -134,13 +133,15 @@ class PCM(ClusterMixin, BaseEstimator):
             samples = X[remaining]
             run = run_pcm(samples, metric.subset(remaining), initial_centers(samples, k, None, rng), **settings)
             densest = int(run.typicalities.sum(axis=1).argmax())
-            members = distinct_members(run.typicalities, densest, margin, cutoff)
+            members = distinct_members(run, densest, margin, cutoff)
+            self.n_iter_ += run.n_iter
+            if not members.any():
+                continue
             centers.append(run.centers[densest])
             bandwidths.append(run.bandwidths[densest])
             if run.norm_factors is not None:
                 factors.append(run.norm_factors[densest] if run.norm_factors.ndim == 3 else run.norm_factors)
             objective.append(run.objective[-1])
-            self.n_iter_ += run.n_iter
             self.extraction_labels_[remaining[members]] = round_index
             remaining = remaining[~members]
         self.centers_, self.bandwidths_ = np.array(centers), np.array(bandwidths)
@@ -209,14 +210,19 @@ def pcm_objective(typicalities, d2, bandwidths, m):
     return float(np.vdot(weights, d2) + bandwidths @ fuzzy_power(1.0 - typicalities, m).sum(axis=1))
 
 
-def distinct_members(typicalities, cluster, margin, cutoff):
-    """Samples whose largest typicality is ``cluster``'s, by at least ``margin`` over the
-    second largest and at least ``cutoff``; falls back to plain largest-typicality members."""
-    own = typicalities[cluster]
-    if len(typicalities) > 1:
-        others = np.delete(typicalities, cluster, axis=0).max(axis=0)
-    else:
-        others = np.zeros_like(own)
-    largest = own >= others
-    members = largest & (own - others >= margin) & (own >= cutoff)
-    return members if members.any() else largest
+def distinct_members(run, cluster, margin, cutoff):
+    """Samples distinctly assigned to ``cluster`` (thesis 3.1.4): its typicality is at least
+    ``cutoff`` and exceeds every other cluster's by at least ``margin``.
+
+    Clusters whose prototype lies within ``cluster``'s bandwidth (typicality >= 1/2 of the
+    prototype itself) are coincident copies of it, the very PCM artefact extraction is meant
+    to remove, so they do not compete for its samples.
+    """
+    own = run.typicalities[cluster]
+    factors = run.norm_factors
+    if factors is not None and factors.ndim == 3:
+        factors = factors[cluster][None]
+    to_prototypes = squared_distances(run.centers, run.centers[cluster][None], factors)[0]
+    rivals = to_prototypes > run.bandwidths[cluster]
+    others = run.typicalities[rivals].max(axis=0) if rivals.any() else np.zeros_like(own)
+    return (own - others >= margin) & (own >= cutoff)
