@@ -11,7 +11,7 @@ def check_samples(X, name="X"):
     Raises ValueError naming the problem: wrong shape, no samples or features, NaN or inf.
     """
     try:
-        array = np.array(X, dtype=np.float64, order="C")
+        array = np.asarray(X, dtype=np.float64, order="C")
     except (TypeError, ValueError) as error:
         raise ValueError(f"{name} must be a numeric array of shape (n_samples, n_features): {error}") from None
     if array.ndim != 2:

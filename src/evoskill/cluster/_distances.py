@@ -57,14 +57,11 @@ def _quadratic_form(diff, factor):
     return np.einsum("ij,ij->i", projected, projected)
 
 
-def euclidean_resolution(X):
-    """Squared Euclidean distance below which two points of data like ``X`` count as coincident."""
-    return _resolution(float(((X - X.mean(axis=0)) ** 2).sum(axis=1).mean()))
-
-
-def _resolution(spread):
-    # all samples identical: any positive scale keeps the resolution well defined
-    return _RESOLUTION * (spread if spread > 0.0 else 1.0)
+def mean_squared_spread(X):
+    """Mean squared Euclidean distance of the samples to their mean, or 1 if they all coincide
+    (any positive scale keeps the thresholds derived from it well defined)."""
+    spread = float(((X - X.mean(axis=0)) ** 2).sum(axis=1).mean())
+    return spread if spread > 0.0 else 1.0
 
 
 def make_metric(name, X):
@@ -91,7 +88,8 @@ class Euclidean:
         self._augmented[:n_features] = self.samples.T
         self._augmented[n_features] = 1.0
         self._augmented[n_features + 1] = np.einsum("ij,ij->i", self.samples, self.samples)
-        self.resolution = _resolution(float(self._augmented[n_features + 1].mean()))
+        spread = float(self._augmented[n_features + 1].mean())
+        self.resolution = _RESOLUTION * (spread if spread > 0.0 else 1.0)
 
     def __call__(self, centers, weights=None, out=None):
         """(n_clusters, n_samples) squared distances; ``weights`` (u^m, same shape) only matter for GK."""

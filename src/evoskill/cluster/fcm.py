@@ -84,8 +84,8 @@ class FCM(ClusterMixin, BaseEstimator):
         check_choice(self.metric, "metric", METRICS)
         max_iter = check_int(self.max_iter, "max_iter", 1)
         tol = check_tol(self.tol)
-        centers = initial_centers(X, n_clusters, self.init, check_random_state(self.random_state))
         with single_blas_thread():
+            centers = initial_centers(X, n_clusters, self.init, check_random_state(self.random_state))
             result = run_fcm(X, make_metric(self.metric, X), centers, m, max_iter, tol)
         self.centers_ = result.centers
         self.memberships_ = np.ascontiguousarray(result.memberships.T)
@@ -134,9 +134,14 @@ def run_fcm(X, metric, centers, m, max_iter, tol):
         fcm_memberships(d2, m, out=memberships)
         fuzzy_power(memberships, m, out=weights)
         objective[n_iter - 1] = np.vdot(weights, d2)
-        if tol is not None and n_iter > 1 and objective[n_iter - 2] - objective[n_iter - 1] <= tol * objective[n_iter - 2]:
+        if tol is not None and n_iter > 1 and converged(objective[n_iter - 2], objective[n_iter - 1], tol):
             break
     return FcmResult(centers, memberships, d2, objective[:n_iter], n_iter, metric.norm_factors)
+
+
+def converged(previous, current, tol):
+    """The objective improved by at most ``tol`` relative (or got worse)."""
+    return previous - current <= tol * previous
 
 
 def worst_represented(d2, count):

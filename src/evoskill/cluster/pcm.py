@@ -20,7 +20,7 @@ from ._checks import (
 )
 from ._distances import METRICS, make_metric, squared_distances
 from ._fuzzy import fuzzy_power, possibilistic_memberships, weighted_means
-from .fcm import initial_centers, run_fcm
+from .fcm import converged, initial_centers, run_fcm
 
 MODES = ("standard", "extract")
 
@@ -103,8 +103,8 @@ class PCM(ClusterMixin, BaseEstimator):
         if self.mode == "extract" and self.init is not None:
             raise ValueError("init is only used with mode='standard'; extract mode seeds every round itself")
         rng = check_random_state(self.random_state)
-        metric = make_metric(self.metric, X)
         with single_blas_thread():
+            metric = make_metric(self.metric, X)
             if self.mode == "standard":
                 centers = initial_centers(X, n_clusters, self.init, rng)
                 run = run_pcm(X, metric, centers, **settings)
@@ -144,6 +144,9 @@ class PCM(ClusterMixin, BaseEstimator):
             objective.append(run.objective[-1])
             self.extraction_labels_[remaining[members]] = round_index
             remaining = remaining[~members]
+        if not centers:
+            raise ValueError(f"no sample was distinctly assigned to any cluster with margin={margin} and "
+                             f"cutoff={cutoff}; lower them")
         self.centers_, self.bandwidths_ = np.array(centers), np.array(bandwidths)
         self.objective_ = np.array(objective)
         if not factors:
@@ -191,7 +194,7 @@ def run_pcm(X, metric, centers, m, scale, max_iter, tol):
         d2 = metric(centers, weights)
         typicalities = possibilistic_memberships(d2, bandwidths, m)
         objective[n_iter - 1] = pcm_objective(typicalities, d2, bandwidths, m)
-        if tol is not None and n_iter > 1 and objective[n_iter - 2] - objective[n_iter - 1] <= tol * objective[n_iter - 2]:
+        if tol is not None and n_iter > 1 and converged(objective[n_iter - 2], objective[n_iter - 1], tol):
             break
     return PcmRun(centers, typicalities, bandwidths, objective[:n_iter], n_iter, metric.norm_factors)
 

@@ -22,7 +22,7 @@ from ._checks import (
     check_samples,
     check_tol,
 )
-from ._distances import METRICS, euclidean_resolution, make_metric, squared_distances
+from ._distances import _RESOLUTION, METRICS, make_metric, mean_squared_spread, squared_distances
 from ._fuzzy import fcm_memberships, weighted_means
 from .som import near_square_grid, som_prototypes
 
@@ -45,6 +45,12 @@ class RCA(ClusterMixin, BaseEstimator):
     with the learning rate ``eta(k) = eta0 * exp(-|k - k0| / tau)`` (Frigui & Krishnapuram
     1999, RCA eq. 18; the thesis's defaults eta0 = 1, k0 = 5, tau = 10): competition ramps up
     over the ``k0`` warm-up iterations, peaks, then decays so that the algorithm settles into FCM.
+
+    ``eta0`` decides how far agglomeration goes. Two prototypes sharing one of K clusters
+    among C prototypes split apart only while roughly ``eta * C / (2 K) > 1``, so the thesis's
+    eta0 = 1 typically stops at about twice the true number of clusters on well-separated
+    blobs, where eta0 = 5 recovers it; on 25-D trajectories with trails between the states,
+    though, eta0 >= 3 can merge everything into one cluster (measured, see the issue 3 notes).
 
     The bias can push memberships outside [0, 1]; as in the authors' implementation negative
     values are clipped to 0 and every sample's memberships are rescaled to sum to 1 (the bias
@@ -74,8 +80,10 @@ class RCA(ClusterMixin, BaseEstimator):
     metric : {"euclidean", "mahalanobis", "gk"}
     max_iter : int
     tol : float or None
-        Converged when, with no cluster dropped and past the warm-up, no membership changed by
-        more than ``tol``. ``None`` runs ``max_iter`` iterations.
+        Converged ("until the prototypes stabilise", Frigui & Krishnapuram 1997) when, past
+        the warm-up and with no cluster dropped or merged, no prototype moved by more than
+        ``tol`` times the data's RMS distance to their mean. ``None`` runs ``max_iter``
+        iterations.
     som_shape : "auto" or (rows, cols)
     n_random : int
         Prototypes reserved for randomly chosen samples.
@@ -136,11 +144,11 @@ class RCA(ClusterMixin, BaseEstimator):
         tol = check_tol(self.tol)
         rng = check_random_state(self.random_state)
         samples = self._training_samples(X, rng)
-        prototypes = self._initial_prototypes(samples, rng)
-        metric = make_metric(self.metric, samples)
         with single_blas_thread():
+            prototypes = self._initial_prototypes(samples, rng)
+            metric = make_metric(self.metric, samples)
             run = run_ca(samples, metric, prototypes, schedule, dropping, max_iter, tol,
-                         euclidean_resolution(samples))
+                         mean_squared_spread(samples))
             d2 = squared_distances(X, run.centers, run.norm_factors)
             self.memberships_ = np.ascontiguousarray(fcm_memberships(d2, 2.0).T)
         self.centers_ = run.centers
@@ -168,6 +176,7 @@ class RCA(ClusterMixin, BaseEstimator):
             if prototypes.shape[1] != X.shape[1]:
                 raise ValueError(f"init has {prototypes.shape[1]} features, X has {X.shape[1]}")
             check_cluster_count(prototypes.shape[0], X.shape[0], "the number of init prototypes")
+            prototypes = prototypes.copy()
         else:
             max_clusters = check_int(self.max_clusters, "max_clusters", 1)
             check_cluster_count(max_clusters, X.shape[0], "max_clusters")
@@ -186,7 +195,8 @@ class RCA(ClusterMixin, BaseEstimator):
         try:
             rows, cols = (check_int(size, "som_shape entries", 1) for size in self.som_shape)
         except (TypeError, ValueError):
-            raise ValueError(f"som_shape must be 'auto' or a pair of positive integers, got {self.som_shape!r}") from None
+            raise ValueError(
+                f"som_shape must be 'auto' or a pair of positive integers, got {self.som_shape!r}") from None
         if rows * cols > n_units:
             raise ValueError(f"som_shape {rows}x{cols} has more units than max_clusters - n_random = {n_units}")
         return rows, cols
@@ -238,64 +248,82 @@ class CaRun:
     norm_factors: np.ndarray | None
 
 
-def run_ca(X, metric, centers, schedule, dropping, max_iter, tol, coincidence):
+def run_ca(X, metric, centers, schedule, dropping, max_iter, tol, spread):
     """Competitive agglomeration iterations (Frigui & Krishnapuram 1997, section 3).
 
-    Prototypes closer than ``coincidence`` (a squared Euclidean distance) are merged.
+    ``spread`` is the data's mean squared distance to their mean: prototypes closer than
+    ``1e-12 * spread`` (squared) are merged, and the run has converged when no prototype moved
+    more than ``tol * sqrt(spread)``. The n_clusters x n_samples matrices live in buffers sized
+    for the initial prototypes and shrink (as leading-row views) when clusters go.
     """
-    d2 = metric(centers)
-    memberships = fcm_memberships(d2, 2.0)
-    centers, memberships, _ = merge_coincident(centers, memberships, coincidence)
+    n_samples = X.shape[0]
+    memory = np.empty((4, len(centers), n_samples))
+    memberships_buffer, weights_buffer, distances_buffer, scratch_buffer = memory
+    coincidence, settled = _RESOLUTION * spread, (tol**2 * spread if tol is not None else -1.0)
+
+    d2 = metric(centers, out=distances_buffer)
+    memberships = fcm_memberships(d2, 2.0, out=memberships_buffer)
+    centers, merged_memberships, _ = merge_coincident(centers, memberships, coincidence)
+    memberships = _store(memberships_buffer, merged_memberships)
     cardinalities = memberships.sum(axis=1)
     strikes = np.zeros(len(centers), dtype=int)
     history, alphas = [len(centers)], []
     for k in range(max_iter):
-        weights = memberships * memberships
-        centers, _ = weighted_means(X, weights, centers)
-        centers, memberships, kept = merge_coincident(centers, memberships, coincidence)
+        count = len(centers)
+        weights = np.multiply(memberships, memberships, out=weights_buffer[:count])
+        previous = centers
+        centers, _ = weighted_means(X, weights, previous)
+        shift = ((centers - previous) ** 2).sum(axis=1).max()
+        centers, merged_memberships, kept = merge_coincident(centers, memberships, coincidence)
         merged = not kept.all()
         if merged:
-            weights = memberships * memberships
+            count = len(centers)
+            memberships = _store(memberships_buffer, merged_memberships)
+            weights = np.multiply(memberships, memberships, out=weights_buffer[:count])
             cardinalities, strikes = memberships.sum(axis=1), strikes[kept]
-        d2 = metric(centers, weights)
+        d2 = metric(centers, weights, out=distances_buffer[:count])
         alpha = schedule(k) * np.vdot(weights, d2) / (cardinalities @ cardinalities)
-        updated = ca_memberships(d2, cardinalities, alpha, metric.resolution)
-        cardinalities = updated.sum(axis=1)
+        memberships = ca_memberships(d2, cardinalities, alpha, metric.resolution,
+                                     out=memberships_buffer[:count], scratch=scratch_buffer[:count])
+        cardinalities = memberships.sum(axis=1)
         keep = dropping.keep(cardinalities, strikes)
         dropped = not keep.all()
         if dropped:
-            centers, d2, strikes = centers[keep], d2[keep], strikes[keep]
-            updated = renormalised(updated[keep], d2)
-            cardinalities = updated.sum(axis=1)
+            centers, strikes = centers[keep], strikes[keep]
+            memberships = _store(memberships_buffer, renormalised(memberships[keep], d2[keep]))
+            cardinalities = memberships.sum(axis=1)
         history.append(len(centers))
         alphas.append(alpha)
-        converged = (not (merged or dropped) and k >= schedule.k0 and tol is not None
-                     and np.abs(updated - memberships).max() <= tol)
-        memberships = updated
-        if converged:
+        if not (merged or dropped) and k >= schedule.k0 and shift <= settled:
             break
     return CaRun(centers, cardinalities, np.array(history), np.array(alphas), metric.norm_factors)
 
 
-def ca_memberships(d2, cardinalities, alpha, floor):
+def _store(buffer, rows):
+    """Copy ``rows`` into the leading rows of ``buffer`` and return that view."""
+    view = buffer[: len(rows)]
+    view[...] = rows
+    return view
+
+
+def ca_memberships(d2, cardinalities, alpha, floor, out=None, scratch=None):
     """``u = u^FCM + alpha / d2 * (N - Gamma)``, clipped at 0 and rescaled to sum to 1 per sample.
 
-    ``d2`` is floored at the metric's resolution so the reciprocals stay finite for samples on
-    a prototype. Should clipping leave a sample without membership (only possible through
-    rounding), it keeps its FCM memberships.
+    Evaluated as ``u_ij = (1/d2_ij) * (alpha N_i + 1/sum_k(1/d2_kj) - alpha Gamma_j)``, one
+    pass instead of four. ``d2`` is floored at the metric's resolution so the reciprocals stay
+    finite for samples on a prototype. Should clipping leave a sample without membership (only
+    possible through rounding), it keeps its FCM memberships.
     """
-    inverse = np.reciprocal(np.maximum(d2, floor))
+    inverse = np.reciprocal(np.maximum(d2, floor, out=scratch), out=scratch)
     total = inverse.sum(axis=0)
-    fcm = inverse / total
     gamma = (cardinalities @ inverse) / total
-    inverse *= alpha
-    inverse *= cardinalities[:, None] - gamma[None, :]
-    inverse += fcm
-    memberships = np.maximum(inverse, 0.0, out=inverse)
+    memberships = np.add.outer(alpha * cardinalities, 1.0 / total - alpha * gamma, out=out)
+    memberships *= inverse
+    np.maximum(memberships, 0.0, out=memberships)
     sums = memberships.sum(axis=0)
     starved = ~(sums > 0.0)
     if starved.any():
-        memberships[:, starved] = fcm[:, starved]
+        memberships[:, starved] = inverse[:, starved] / total[starved]
         sums[starved] = 1.0
     memberships /= sums
     return memberships
