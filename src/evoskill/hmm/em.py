@@ -36,12 +36,12 @@ class Expectations:
     start: np.ndarray  # (K, H) expected start counts
     xi_sum: np.ndarray  # (K, H, H) expected transition counts
     component_posterior: np.ndarray  # (K, n, C)
-    best_state_log_density: np.ndarray  # (K, n): how well the model explains each sample
+    best_state_log_density: np.ndarray  # (K, rows): best state's log density, 0 on padding
 
 
-def hidden_log_density(params, X, X2, topology, kind):
-    """Log emission density of every hidden position (K, n, H) and responsibilities."""
-    log_components = emissions.log_density(X, X2, params.means, params.covars, kind)
+def hidden_log_density(params, grid, topology, kind):
+    """Log emission density of every hidden position (K, rows, H) and responsibilities."""
+    log_components = emissions.log_density(grid, params.means, params.covars, kind)
     log_states, responsibility = emissions.mixture_log_prob(log_components,
                                                            kernels.safe_log(params.weights))
     if topology.tied:
@@ -49,45 +49,53 @@ def hidden_log_density(params, X, X2, topology, kind):
     return log_states, responsibility
 
 
-def shifted(log_hidden):
-    """Emissions shifted by their per-sample maximum, and the shifts (see kernels)."""
-    shift = log_hidden.max(axis=-1)
-    return log_hidden - shift[..., None], shift
+def shifted_emissions(params, grid, topology, kind):
+    """Time-major emissions shifted by their per-sample maximum (see kernels).
+
+    Returns log_b (padded, K, S, H), the shifts (K, rows) with zeros on padding, and the
+    responsibilities within mixture states.
+    """
+    log_hidden, responsibility = hidden_log_density(params, grid, topology, kind)
+    shift = kernels.last_axis_max(log_hidden)
+    log_hidden -= shift[..., None]
+    if grid.has_padding:
+        log_hidden[:, ~grid.valid] = 0.0
+        shift[:, ~grid.valid] = 0.0
+    return grid.to_time_major(log_hidden), shift, responsibility
 
 
-def loglikelihood(params, sequences, X, X2, topology, kind):
+def loglikelihood(params, grid, topology, kind):
     """Log-likelihood (K, S) of every sequence under every parameter set."""
-    log_hidden, _ = hidden_log_density(params, X, X2, topology, kind)
-    log_b, shift = shifted(log_hidden)
-    loglik = kernels.loglikelihood(sequences.pad(log_b), params.startprob, params.transmat)
-    return loglik + sequences.sum_per_sequence(shift)
+    log_b, shift, _ = shifted_emissions(params, grid, topology, kind)
+    loglik = kernels.loglikelihood(log_b, params.startprob, params.transmat)
+    return loglik + grid.sum_per_sequence(shift)
 
 
-def expectations(params, sequences, X, X2, topology, kind) -> Expectations:
+def expectations(params, grid, topology, kind) -> Expectations:
     """E-step: posteriors summed into the statistics the M-step needs."""
-    log_hidden, responsibility = hidden_log_density(params, X, X2, topology, kind)
-    log_b, shift = shifted(log_hidden)
-    post = kernels.forward_backward(sequences.pad(log_b), params.startprob, params.transmat,
-                                    sequences.valid_pair)
-    gamma = sequences.unpad(post.gamma)
+    log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind)
+    post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.valid_pair)
+    gamma = grid.from_time_major(post.gamma)
+    if grid.has_padding:
+        gamma[:, ~grid.valid] = 0.0
     if topology.tied:
         gamma = gamma @ np.eye(topology.n_emission)[topology.emission_of]
     if responsibility is not None:
         K, n, N, M = responsibility.shape
         gamma = (gamma[..., None] * responsibility).reshape(K, n, N * M)
-    return Expectations(loglik=post.loglik + sequences.sum_per_sequence(shift),
-                        start=post.gamma[:, :, 0].sum(axis=1), xi_sum=post.xi_sum,
-                        component_posterior=gamma, best_state_log_density=log_hidden.max(-1))
+    return Expectations(loglik=post.loglik + grid.sum_per_sequence(shift),
+                        start=post.gamma[0].sum(axis=1), xi_sum=post.xi_sum,
+                        component_posterior=gamma, best_state_log_density=shift)
 
 
-def maximisation(params, stats, X, X2, kind, min_covar, reseed_covars) -> Params:
+def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
     """M-step (Rabiner eqs. 40a-c, 52-54) with re-seeding of starved components."""
     startprob = stats.start / stats.start.sum(axis=-1, keepdims=True)
     outgoing = stats.xi_sum.sum(axis=-1, keepdims=True)
     # A hidden position never left (or never visited) keeps its transition row.
     transmat = np.where(outgoing > 0, stats.xi_sum / np.maximum(outgoing, kernels.TINY),
                         params.transmat)
-    occupancy, first, second = emissions.moments(X, X2, stats.component_posterior, kind)
+    occupancy, first, second = emissions.moments(grid, stats.component_posterior, kind)
     means, covars = emissions.maximise(occupancy, first, second, kind, min_covar)
     K, N, M = params.weights.shape
     per_state = occupancy.reshape(K, N, M)
@@ -95,19 +103,20 @@ def maximisation(params, stats, X, X2, kind, min_covar, reseed_covars) -> Params
     weights = np.where(state_total > 0, per_state / np.maximum(state_total, kernels.TINY),
                        params.weights)
     updated = Params(startprob, transmat, weights, means, covars)
-    _reseed(updated, occupancy < MIN_OCCUPANCY, X, stats.best_state_log_density,
+    _reseed(updated, occupancy < MIN_OCCUPANCY, grid, stats.best_state_log_density,
             reseed_covars)
     return updated
 
 
-def _reseed(params, starved, X, best_state_log_density, reseed_covars):
+def _reseed(params, starved, grid, best_state_log_density, reseed_covars):
     """Move starved components onto the samples the model explains worst."""
     K, N, M = params.weights.shape
     for k in np.flatnonzero(starved.any(axis=1)):
         components = np.flatnonzero(starved[k])
-        worst = np.argsort(best_state_log_density[k], kind="stable")[:components.size]
+        fit = np.where(grid.valid, best_state_log_density[k], np.inf)
+        worst = np.argsort(fit, kind="stable")[:min(components.size, grid.lengths.sum())]
         worst = np.resize(worst, components.size)  # fewer samples than starved components
-        params.means[k, components] = X[worst]
+        params.means[k, components] = grid.X[worst]
         params.covars[k, components] = reseed_covars
         if M > 1:
             weights = params.weights[k].reshape(-1)

@@ -18,33 +18,35 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg
 
+from .kernels import last_axis_max, last_axis_sum
+
 COVARIANCE_TYPES = ("diag", "full", "spherical")
 LOG_2PI = np.log(2.0 * np.pi)
 
 
-def log_density(X, X2, means, covars, kind):
-    """Log N(x_t; mu_c, Sigma_c) for all samples and components: (K, n, C).
-
-    ``X2`` is ``X ** 2`` (reused across iterations).
-    """
+def log_density(grid, means, covars, kind):
+    """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C)."""
     K, C, D = means.shape
     if kind == "full":
-        return _log_density_full(X, means, covars)
+        return _log_density_full(grid.X, means, covars)
     if kind == "diag":
         precision = 1.0 / covars
         log_det = np.log(covars).sum(axis=-1)
-        quadratic = (np.matmul(X2, precision.transpose(0, 2, 1))
-                     - 2.0 * np.matmul(X, (means * precision).transpose(0, 2, 1))
-                     + (means ** 2 * precision).sum(axis=-1)[:, None, :])
+        # [x, x^2] . [-2 mu / var, 1 / var] + sum mu^2 / var: one product for all terms
+        coefficients = np.concatenate([-2.0 * means * precision, precision], axis=-1)
+        quadratic = np.matmul(grid.XX, coefficients.transpose(0, 2, 1))
+        quadratic += (means ** 2 * precision).sum(axis=-1)[:, None, :]
     else:
         precision = 1.0 / covars
         log_det = D * np.log(covars)
-        quadratic = ((X2.sum(axis=1)[None, :, None]
-                      - 2.0 * np.matmul(X, means.transpose(0, 2, 1))
+        quadratic = ((grid.X2.sum(axis=1)[None, :, None]
+                      - 2.0 * np.matmul(grid.X, means.transpose(0, 2, 1))
                       + (means ** 2).sum(axis=-1)[:, None, :]) * precision[:, None, :])
     # The expanded square can round slightly below zero for a sample at a mean.
     np.maximum(quadratic, 0.0, out=quadratic)
-    return -0.5 * (D * LOG_2PI + log_det[:, None, :] + quadratic)
+    quadratic += D * LOG_2PI + log_det[:, None, :]
+    quadratic *= -0.5
+    return quadratic
 
 
 def _log_density_full(X, means, covars):
@@ -74,26 +76,26 @@ def mixture_log_prob(log_components, log_weights):
     if M == 1:
         return log_components, None
     joint = log_components.reshape(K, n, N, M) + log_weights[:, None]
-    peak = joint.max(axis=-1, keepdims=True)
-    total = np.exp(joint - peak).sum(axis=-1, keepdims=True)
-    log_state = np.log(total) + peak
-    return log_state[..., 0], np.exp(joint - log_state)
+    peak = last_axis_max(joint)
+    log_state = np.log(last_axis_sum(np.exp(joint - peak[..., None]))) + peak
+    return log_state, np.exp(joint - log_state[..., None])
 
 
-def moments(X, X2, posterior, kind):
+def moments(grid, posterior, kind):
     """Occupancy (K, C), first (K, C, D) and second moments of the data per component."""
-    occupancy = posterior.sum(axis=1)
+    occupancy = np.ones(posterior.shape[1]) @ posterior
     weighted_t = posterior.transpose(0, 2, 1)
-    first = np.matmul(weighted_t, X)
+    D = grid.X.shape[1]
     if kind == "full":
+        first = np.matmul(weighted_t, grid.X)
         K, C = occupancy.shape
-        second = np.empty((K, C, X.shape[1], X.shape[1]))
+        second = np.empty((K, C, D, D))
         for k in range(K):
             for c in range(C):
-                second[k, c] = (X * posterior[k, :, c, None]).T @ X
-    else:
-        second = np.matmul(weighted_t, X2)
-    return occupancy, first, second
+                second[k, c] = (grid.X * posterior[k, :, c, None]).T @ grid.X
+        return occupancy, first, second
+    both = np.matmul(weighted_t, grid.XX)
+    return occupancy, both[..., :D], both[..., D:]
 
 
 def maximise(occupancy, first, second, kind, min_covar):

@@ -12,14 +12,14 @@ INIT_METHODS = ("k-means++", "random")
 MIX_SPREAD = 0.1
 
 
-def initial_params(X, sequences, topology, kind, n_mix, min_covar, init, init_means, n_sets,
+def initial_params(X, lengths, topology, kind, n_mix, min_covar, init, init_means, n_sets,
                    rng) -> Params:
     """``n_sets`` initial parameter sets; the first uses ``init_means`` when given.
 
     ``X`` is the (shifted) training data; seeds of chain topologies are put in chain order.
     """
     N, H, D = topology.n_emission, topology.n_hidden, X.shape[1]
-    phase = sample_phase(sequences.lengths, topology.chain_order)
+    phase = sample_phase(lengths, topology.chain_order)
     seeds = np.empty((n_sets, N, D))
     for k in range(n_sets):
         if k == 0 and init_means is not None:
@@ -39,7 +39,7 @@ def initial_params(X, sequences, topology, kind, n_mix, min_covar, init, init_me
     covars = np.broadcast_to(base, (n_sets, C) + np.shape(base)).copy()
     weights = np.full((n_sets, N, n_mix), 1.0 / n_mix)
     startprob = np.broadcast_to(topology.start / topology.start.sum(), (n_sets, H)).copy()
-    transmat = np.broadcast_to(initial_transmat(topology, sequences.lengths.mean()),
+    transmat = np.broadcast_to(initial_transmat(topology, lengths.mean()),
                                (n_sets, H, H)).copy()
     return Params(startprob, transmat, weights, means, covars)
 

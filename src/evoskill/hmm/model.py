@@ -2,14 +2,30 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
+from threadpoolctl import threadpool_limits
 
 from . import emissions, em, kernels
 from .init import INIT_METHODS, initial_params
-from .sequences import prepare
+from .sequences import make_grid, prepare
 from .topology import make_topology
+
+
+def _single_threaded_blas(method):
+    """Run with one BLAS thread: the products here are small, so threads only add overhead
+    (and oversubscribe the cores when the search evaluates candidates in parallel)."""
+
+    @functools.wraps(method)
+    def wrapper(*args, **kwargs):
+        with threadpool_limits(limits=1, user_api="blas"):
+            return method(*args, **kwargs)
+
+    return wrapper
 
 
 class GaussianHMM(BaseEstimator):
@@ -78,6 +94,7 @@ class GaussianHMM(BaseEstimator):
         self.warm_start = warm_start
 
     # ------------------------------------------------------------------ fitting
+    @_single_threaded_blas
     def fit(self, X, lengths=None, init_means=None):
         """Baum-Welch on all sequences of ``X`` (concatenated, split by ``lengths``).
 
@@ -88,40 +105,40 @@ class GaussianHMM(BaseEstimator):
         """
         self._check_hyperparameters()
         topology = make_topology(self.topology, self.n_states)
-        sequences = prepare(X, lengths)
-        short = np.flatnonzero(sequences.lengths < topology.min_length)
+        X, lengths = prepare(X, lengths)
+        short = np.flatnonzero(lengths < topology.min_length)
         if short.size:
             raise ValueError(
                 f"the {topology.name} topology with {topology.n_hidden} hidden positions needs "
                 f"sequences of at least {topology.min_length} samples; sequence {short[0]} has "
-                f"{sequences.lengths[short[0]]}")
+                f"{lengths[short[0]]}")
         # Shift the data to its mean so that the expanded squares stay accurate.
-        origin = sequences.X.mean(axis=0)
-        X_fit = sequences.X - origin
-        X2 = X_fit ** 2
+        origin = X.mean(axis=0)
+        X_fit = X - origin
         base_covars = emissions.data_covariance(X_fit, self.covariance, self.min_covar)
         if self.warm_start and self._has_params():
             params = self._params(topology, origin)
         else:
             rng = _generator(self.random_state)
             given = None if init_means is None else np.asarray(init_means, float) - origin
-            params = initial_params(X_fit, sequences, topology, self.covariance, self.n_mix,
+            params = initial_params(X_fit, lengths, topology, self.covariance, self.n_mix,
                                     self.min_covar, self.init, given, self.n_restarts, rng)
-        history = self._baum_welch(params, sequences, X_fit, X2, topology, base_covars)
-        best = int(np.argmax([h[-1] if h else -np.inf for h in history]))
-        self._set_params(params.take([best]), topology, origin, sequences.X.shape[1])
+        grid = make_grid(X_fit, lengths)
+        history = self._baum_welch(params, grid, topology, base_covars)
+        best = int(np.argmax([h[-1] for h in history]))
+        self._set_params(params.take([best]), topology, origin, X.shape[1])
         self.history_ = np.array(history[best])
         self.n_iter_ = len(history[best])
         return self
 
-    def _baum_welch(self, params, sequences, X, X2, topology, base_covars):
+    def _baum_welch(self, params, grid, topology, base_covars):
         n_sets = params.startprob.shape[0]
         history = [[] for _ in range(n_sets)]
         active = np.arange(n_sets)
         for _ in range(self.max_iter):
             current = params.take(active)
-            stats = em.expectations(current, sequences, X, X2, topology, self.covariance)
-            params.put(active, em.maximisation(current, stats, X, X2, self.covariance,
+            stats = em.expectations(current, grid, topology, self.covariance)
+            params.put(active, em.maximisation(current, stats, grid, self.covariance,
                                                self.min_covar, base_covars))
             still = np.ones(active.size, dtype=bool)
             for position, (k, loglik) in enumerate(zip(active, stats.loglik.sum(axis=1))):
@@ -138,16 +155,18 @@ class GaussianHMM(BaseEstimator):
         """Total log-likelihood of all sequences."""
         return float(self.score_sequences(X, lengths).sum())
 
+    @_single_threaded_blas
     def score_sequences(self, X, lengths=None):
         """Log-likelihood of each sequence, (n_sequences,)."""
-        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
-        return em.loglikelihood(params, sequences, X_model, X2, topology, self.covariance)[0]
+        grid, params, topology = self._inference_inputs(X, lengths)
+        return em.loglikelihood(params, grid, topology, self.covariance)[0]
 
+    @_single_threaded_blas
     def score_samples(self, X, lengths=None):
         """Total log-likelihood and emission-state posteriors (n_samples, n_states)."""
-        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
-        stats = em.expectations(params, sequences, X_model, X2, topology, self.covariance)
-        posterior = stats.component_posterior[0]
+        grid, params, topology = self._inference_inputs(X, lengths)
+        stats = em.expectations(params, grid, topology, self.covariance)
+        posterior = grid.gather(stats.component_posterior[0])
         if self.n_mix > 1:
             posterior = posterior.reshape(posterior.shape[0], self.n_states, -1).sum(-1)
         return float(stats.loglik.sum()), posterior
@@ -156,19 +175,19 @@ class GaussianHMM(BaseEstimator):
         """Posterior probability of each emission state at each sample (gamma)."""
         return self.score_samples(X, lengths)[1]
 
+    @_single_threaded_blas
     def decode(self, X, lengths=None, *, hidden=False):
         """Viterbi: total log-probability of the best paths and the state path.
 
         The path holds emission-state ids, or hidden chain positions if ``hidden`` (they
         differ only for tied topologies such as ``symmetric``).
         """
-        sequences, params, topology, X_model, X2 = self._inference_inputs(X, lengths)
-        log_hidden, _ = em.hidden_log_density(params, X_model, X2, topology, self.covariance)
-        log_b, shift = em.shifted(log_hidden)
-        log_prob, paths = kernels.viterbi(sequences.pad(log_b)[0], params.startprob[0],
-                                          params.transmat[0], sequences.lengths)
-        path = paths.reshape(-1)[sequences.flat_index]
-        log_prob = float((log_prob + sequences.sum_per_sequence(shift)[0]).sum())
+        grid, params, topology = self._inference_inputs(X, lengths)
+        log_b, shift, _ = em.shifted_emissions(params, grid, topology, self.covariance)
+        log_prob, paths = kernels.viterbi(log_b[:, 0], params.startprob[0], params.transmat[0],
+                                          grid.lengths)
+        path = paths.reshape(-1)[grid.rows]
+        log_prob = float((log_prob + grid.sum_per_sequence(shift)[0]).sum())
         return log_prob, path if hidden else topology.emission_of[path]
 
     def predict(self, X, lengths=None):
@@ -200,12 +219,11 @@ class GaussianHMM(BaseEstimator):
         check_is_fitted(self, "means_")
         topology = make_topology(self.topology, self.n_states)
         n_features = np.shape(self.means_)[-1]
-        sequences = prepare(X, lengths, n_features=n_features)
+        X, lengths = prepare(X, lengths, n_features=n_features)
         # Work relative to the model's centre of mass, for accurate expanded squares.
         origin = np.mean(np.reshape(self.means_, (-1, n_features)), axis=0)
         params = self._params(topology, origin)
-        X_model = sequences.X - origin
-        return sequences, params, topology, X_model, X_model ** 2
+        return make_grid(X - origin, lengths), params, topology
 
     def _has_params(self):
         return all(hasattr(self, name)

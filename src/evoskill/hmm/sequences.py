@@ -6,46 +6,73 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import padded_length
-
 
 @dataclass(frozen=True, eq=False)
-class Sequences:
-    """Concatenated sequences ``X`` (n, D) split by ``lengths``, with a padded layout.
+class Grid:
+    """Sequences laid out time-major on a ``(padded, S)`` grid, flattened to rows.
 
-    Sample i of sequence s (time t) sits at ``flat_index = s * padded + t`` of a
-    ``(S, padded)`` grid.
+    Row ``t * S + s`` holds step t of sequence s; rows past a sequence's end (padding) hold
+    zeros.  ``padded`` is the longest length.  Everything the kernels need stays in this
+    order during fitting; ``gather`` returns per-sample results in the order of X.
     """
 
-    X: np.ndarray
     lengths: np.ndarray
-    padded: int
-    flat_index: np.ndarray
-    valid_pair: np.ndarray  # (S, padded - 1): steps t and t + 1 inside the sequence
+    rows: np.ndarray  # (n,) grid row of each sample of X
+    valid: np.ndarray  # (padded * S,) row holds a sample
+    valid_pair: np.ndarray  # (padded - 1, S): steps t and t + 1 inside the sequence
+    X: np.ndarray  # (padded * S, D)
+    XX: np.ndarray  # [X, X ** 2]
+
+    @property
+    def X2(self):
+        return self.XX[:, self.X.shape[1]:]
 
     @property
     def n_sequences(self) -> int:
         return self.lengths.size
 
     @property
-    def starts(self) -> np.ndarray:
-        return np.concatenate(([0], np.cumsum(self.lengths)[:-1]))
+    def padded(self) -> int:
+        return int(self.lengths.max())
 
-    def pad(self, values):
-        """(K, n, H) per-sample values -> (K, S, padded, H), zeros on padding."""
-        K, _, H = values.shape
-        out = np.zeros((K, self.n_sequences * self.padded, H))
-        out[:, self.flat_index] = values
-        return out.reshape(K, self.n_sequences, self.padded, H)
+    @property
+    def has_padding(self) -> bool:
+        return not self.valid.all()
 
-    def unpad(self, values):
-        """(K, S, padded, H) -> (K, n, H) in the order of X."""
-        K, _, _, H = values.shape
-        return values.reshape(K, -1, H)[:, self.flat_index]
+    def gather(self, values):
+        """(..., rows, F) -> (..., n, F) in the order of X."""
+        return values[..., self.rows, :]
 
     def sum_per_sequence(self, values):
-        """(K, n) per-sample values -> (K, S) sums over each sequence."""
-        return np.add.reduceat(values, self.starts, axis=1)
+        """(K, rows) -> (K, S), padding ignored (it must hold zeros)."""
+        K = values.shape[0]
+        return values.reshape(K, self.padded, self.n_sequences).sum(axis=1)
+
+    def to_time_major(self, values):
+        """(K, rows, H) -> contiguous (padded, K, S, H) for the kernels."""
+        K, _, H = values.shape
+        grid = values.reshape(K, self.padded, self.n_sequences, H)
+        return np.ascontiguousarray(grid.transpose(1, 0, 2, 3))
+
+    def from_time_major(self, values):
+        """(padded, K, S, H) -> (K, rows, H)."""
+        padded, K, S, H = values.shape
+        return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, padded * S, H)
+
+
+def make_grid(X, lengths) -> Grid:
+    """Grid of validated X (n, D) and lengths (see :func:`prepare`)."""
+    S, padded = lengths.size, int(lengths.max())
+    sequence = np.repeat(np.arange(S), lengths)
+    starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
+    time = np.arange(X.shape[0]) - np.repeat(starts, lengths)
+    rows = time * S + sequence
+    valid = np.zeros(padded * S, dtype=bool)
+    valid[rows] = True
+    grid_X = np.zeros((padded * S, X.shape[1]))
+    grid_X[rows] = X
+    valid_pair = np.arange(padded - 1)[:, None] < (lengths[None, :] - 1)
+    return Grid(lengths, rows, valid, valid_pair, grid_X, np.hstack([grid_X, grid_X ** 2]))
 
 
 def check_X(X, n_features=None):
@@ -82,13 +109,7 @@ def check_lengths(lengths, n_samples):
     return lengths
 
 
-def prepare(X, lengths=None, n_features=None) -> Sequences:
-    """Validate X and lengths and build the padded layout."""
+def prepare(X, lengths=None, n_features=None):
+    """Validated X (n, D) and lengths."""
     X = check_X(X, n_features)
-    lengths = check_lengths(lengths, X.shape[0])
-    padded = padded_length(int(lengths.max()))
-    sequence = np.repeat(np.arange(lengths.size), lengths)
-    starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
-    time = np.arange(X.shape[0]) - np.repeat(starts, lengths)
-    valid_pair = np.arange(padded - 1)[None, :] < (lengths[:, None] - 1)
-    return Sequences(X, lengths, padded, sequence * padded + time, valid_pair)
+    return X, check_lengths(lengths, X.shape[0])
