@@ -38,7 +38,7 @@ def test_single_sample(name):
 
 @pytest.mark.parametrize("name", ESTIMATORS)
 def test_more_clusters_than_samples_is_a_clear_error(name):
-    with pytest.raises(ValueError, match="exceeds the number of samples \\(2\\)"):
+    with pytest.raises(ValueError, match="exceeds the number of samples, n_samples=2"):
         ESTIMATORS[name](3).fit(np.zeros((2, 2)))
 
 

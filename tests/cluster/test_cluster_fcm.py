@@ -151,7 +151,7 @@ def test_invalid_hyper_parameters_are_rejected_with_a_clear_message(params, mess
 def test_predicting_with_the_wrong_number_of_features_fails_clearly(three_blobs):
     X, _, _ = three_blobs
     fitted = FCM(n_clusters=3, random_state=0).fit(X)
-    with pytest.raises(ValueError, match="3 features, but the estimator was fitted with 2"):
+    with pytest.raises(ValueError, match="X has 3 features, but FCM is expecting 2 features as input"):
         fitted.predict_memberships(np.zeros((4, 3)))
 
 

@@ -3,24 +3,31 @@
 from numbers import Integral, Real
 
 import numpy as np
+from scipy.sparse import issparse
 
 
 def check_samples(X, name="X"):
     """Return ``X`` as a C-contiguous float64 array of shape (n_samples, n_features).
 
-    Raises ValueError naming the problem: wrong shape, no samples or features, NaN or inf.
+    Raises ValueError naming the problem: sparse or complex input, wrong shape, no samples or
+    features, NaN or inf (TypeError for non-numeric objects).
     """
+    if issparse(X):
+        raise ValueError(f"sparse input is not supported for {name}; convert it with {name}.toarray()")
+    if np.iscomplexobj(X):
+        raise ValueError(f"Complex data not supported for {name}; pass its real part or modulus")
     try:
         array = np.asarray(X, dtype=np.float64, order="C")
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a numeric array of shape (n_samples, n_features): {error}") from None
+        raise type(error)(f"{name} must be a numeric array of shape (n_samples, n_features): {error}") from None
     if array.ndim != 2:
         raise ValueError(
-            f"{name} must be a 2-D array of shape (n_samples, n_features), got {array.ndim}-D "
-            f"with shape {array.shape}; reshape a single feature with X.reshape(-1, 1)"
+            f"{name} must be a 2-D array of shape (n_samples, n_features), got {array.ndim}-D with shape "
+            f"{array.shape}. Reshape your data with {name}.reshape(-1, 1) if it has a single feature"
         )
-    if array.shape[0] == 0 or array.shape[1] == 0:
-        raise ValueError(f"{name} must have at least one sample and one feature, got shape {array.shape}")
+    for axis, what in enumerate(("sample", "feature")):
+        if array.shape[axis] == 0:
+            raise ValueError(f"{name} has 0 {what}(s) (shape={array.shape}) while a minimum of 1 is required.")
     if np.isnan(array).any():
         rows = np.flatnonzero(np.isnan(array).any(axis=1))
         raise ValueError(f"{name} contains NaN in {rows.size} sample(s), first at row {rows[0]}; "
@@ -31,11 +38,12 @@ def check_samples(X, name="X"):
     return array
 
 
-def check_features_match(X, n_features, name="X"):
+def check_features_match(estimator, X):
     """Validate new samples against the number of features seen in ``fit``."""
-    array = check_samples(X, name)
-    if array.shape[1] != n_features:
-        raise ValueError(f"{name} has {array.shape[1]} features, but the estimator was fitted with {n_features}")
+    array = check_samples(X)
+    if array.shape[1] != estimator.n_features_in_:
+        raise ValueError(f"X has {array.shape[1]} features, but {type(estimator).__name__} is expecting "
+                         f"{estimator.n_features_in_} features as input")
     return array
 
 
@@ -71,7 +79,7 @@ def check_choice(value, name, choices):
 
 def check_cluster_count(n_clusters, n_samples, name="n_clusters"):
     if n_clusters > n_samples:
-        raise ValueError(f"{name}={n_clusters} exceeds the number of samples ({n_samples}); "
+        raise ValueError(f"{name}={n_clusters} exceeds the number of samples, n_samples={n_samples}; "
                          f"use at most {n_samples} clusters or provide more data")
 
 

@@ -99,7 +99,7 @@ class FCM(ClusterMixin, BaseEstimator):
     def predict_memberships(self, X):
         """Memberships of new samples to the fitted prototypes (rows sum to 1)."""
         check_is_fitted(self, "centers_")
-        X = check_features_match(X, self.n_features_in_)
+        X = check_features_match(self, X)
         d2 = squared_distances(X, self.centers_, self.norm_factors_)
         return np.ascontiguousarray(fcm_memberships(d2, float(self.m)).T)
 

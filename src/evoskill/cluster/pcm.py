@@ -159,7 +159,7 @@ class PCM(ClusterMixin, BaseEstimator):
     def predict_memberships(self, X):
         """Typicalities of new samples to the fitted prototypes."""
         check_is_fitted(self, "centers_")
-        X = check_features_match(X, self.n_features_in_)
+        X = check_features_match(self, X)
         d2 = squared_distances(X, self.centers_, self.norm_factors_)
         return np.ascontiguousarray(possibilistic_memberships(d2, self.bandwidths_, float(self.m)).T)
 
