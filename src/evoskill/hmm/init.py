@@ -89,12 +89,6 @@ def seeds_from_given(X, init_means, n_seeds, rng):
     As many rows as states: used as they are.  Fewer: completed by k-means++.  More: the
     ``n_seeds`` rows nearest to the most samples are kept, in their given order.
     """
-    init_means = np.asarray(init_means, dtype=float)
-    if init_means.ndim != 2 or init_means.shape[1] != X.shape[1] or init_means.shape[0] == 0:
-        raise ValueError(f"init_means must have shape (n_means, {X.shape[1]}), got "
-                         f"{init_means.shape}")
-    if not np.all(np.isfinite(init_means)):
-        raise ValueError("init_means contains NaN or infinity")
     if init_means.shape[0] < n_seeds:
         return kmeans_plusplus(X, n_seeds, rng, given=init_means)
     if init_means.shape[0] > n_seeds:

@@ -120,7 +120,7 @@ class GaussianHMM(BaseEstimator):
             params = self._params(topology, origin)
         else:
             rng = _generator(self.random_state)
-            given = None if init_means is None else np.asarray(init_means, float) - origin
+            given = None if init_means is None else _check_init_means(init_means, X) - origin
             params = initial_params(X_fit, lengths, topology, self.covariance, self.n_mix,
                                     self.min_covar, self.init, given, self.n_restarts, rng)
         grid = make_grid(X_fit, lengths)
@@ -278,6 +278,16 @@ class GaussianHMM(BaseEstimator):
             raise ValueError(f"tol must be a non-negative number or None, got {self.tol!r}")
         if not (np.isfinite(self.min_covar) and self.min_covar > 0):
             raise ValueError(f"min_covar must be positive, got {self.min_covar!r}")
+
+
+def _check_init_means(init_means, X):
+    init_means = np.asarray(init_means, dtype=float)
+    if init_means.ndim != 2 or init_means.shape[1] != X.shape[1] or init_means.shape[0] == 0:
+        raise ValueError(f"init_means must have shape (n_means, {X.shape[1]}), got "
+                         f"{init_means.shape}")
+    if not np.all(np.isfinite(init_means)):
+        raise ValueError("init_means contains NaN or infinity")
+    return init_means
 
 
 def _check_int(name, value, minimum):

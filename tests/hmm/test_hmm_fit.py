@@ -1,0 +1,240 @@
+"""Baum-Welch behaviour: topologies, recovery, monotonicity, restarts, determinism."""
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from evoskill.hmm import GaussianHMM, from_mask, make_topology
+
+from .conftest import CHAIN_MEANS, repetitions, sample
+
+
+@pytest.mark.parametrize("topology", ["ergodic", "left-right", "bakis", "cyclic", "symmetric"])
+def test_topology_zeros_stay_zero_and_history_never_decreases(topology, chain_data):
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, topology=topology, max_iter=15, tol=None, random_state=0)
+    model.fit(X, lengths)
+    mask = make_topology(topology, 3)
+    assert np.all(model.transmat_[~mask.transitions] == 0.0)
+    assert np.all(model.startprob_[~mask.start] == 0.0)
+    np.testing.assert_allclose(model.transmat_.sum(axis=1), 1.0)
+    assert model.n_iter_ == 15
+    steps = np.diff(model.history_)
+    assert steps.min() > -1e-8 * abs(model.history_[-1])
+    assert np.all(np.isfinite(model.means_)) and np.all(model.covars_ >= model.min_covar)
+
+
+def test_user_mask_zeros_stay_zero(chain_data):
+    _, X, lengths, _ = chain_data
+    mask = np.array([[True, True, False], [False, True, True], [True, False, True]])
+    model = GaussianHMM(3, topology=mask, max_iter=10, tol=None, random_state=1)
+    model.fit(X, lengths)
+    assert np.all(model.transmat_[~mask] == 0.0)
+    assert np.all(model.transmat_[mask] > 0.0)
+
+
+@pytest.mark.parametrize("covariance", ["diag", "full", "spherical"])
+def test_parameters_recovered_from_known_model(covariance):
+    X, lengths, states = repetitions(CHAIN_MEANS, 12, seed=4)
+    model = GaussianHMM(3, covariance=covariance, topology="left-right", random_state=0)
+    model.fit(X, lengths)
+    np.testing.assert_allclose(model.means_, CHAIN_MEANS, atol=0.1)
+    # Transition frequencies of the true paths are what Baum-Welch should find.
+    counts = np.zeros((3, 3))
+    ends = np.cumsum(lengths) - 1
+    inside = np.setdiff1d(np.arange(len(states) - 1), ends)
+    np.add.at(counts, (states[inside], states[inside + 1]), 1)
+    np.testing.assert_allclose(model.transmat_, counts / counts.sum(1, keepdims=True),
+                               atol=0.01)
+    np.testing.assert_allclose(model.startprob_, [1.0, 0.0, 0.0])
+    variances = (np.diagonal(model.covars_, axis1=1, axis2=2) if covariance == "full"
+                 else model.covars_)
+    np.testing.assert_allclose(variances, 0.25, rtol=0.25)
+    if covariance == "full":
+        assert np.abs(model.covars_[:, 0, 1]).max() < 0.05
+    assert np.mean(model.predict(X, lengths) == states) > 0.99
+
+
+def test_ergodic_recovery_up_to_state_order():
+    rng = np.random.default_rng(8)
+    means = np.array([[0.0, 0.0], [6.0, 0.0], [0.0, 6.0]])
+    transmat = np.array([[0.9, 0.05, 0.05], [0.1, 0.8, 0.1], [0.05, 0.15, 0.8]])
+    X, lengths, _ = sample(np.full(3, 1 / 3), transmat, means, np.ones((3, 2)),
+                           lengths=[400, 350, 300], seed=int(rng.integers(100)))
+    model = GaussianHMM(3, n_restarts=3, random_state=0).fit(X, lengths)
+    order = np.argsort(model.means_[:, 0] * 10 + model.means_[:, 1])
+    expected = np.argsort(means[:, 0] * 10 + means[:, 1])
+    to_true = np.empty(3, dtype=int)
+    to_true[order] = expected
+    np.testing.assert_allclose(model.means_[np.argsort(to_true)], means, atol=0.2)
+    permuted = model.transmat_[np.ix_(np.argsort(to_true), np.argsort(to_true))]
+    np.testing.assert_allclose(permuted, transmat, atol=0.05)
+
+
+def test_tol_stops_early_and_none_runs_every_iteration(chain_data):
+    _, X, lengths, _ = chain_data
+    early = GaussianHMM(3, max_iter=200, tol=1e-2, random_state=0).fit(X, lengths)
+    assert early.n_iter_ < 200
+    assert early.history_[-1] - early.history_[-2] < 1e-2
+    assert early.history_.shape == (early.n_iter_,)
+    exact = GaussianHMM(3, max_iter=7, tol=None, random_state=0).fit(X, lengths)
+    assert exact.n_iter_ == 7
+
+
+def test_same_random_state_gives_identical_models(chain_data):
+    _, X, lengths, _ = chain_data
+    first = GaussianHMM(3, n_restarts=3, max_iter=10, random_state=11).fit(X, lengths)
+    second = clone(first).fit(X, lengths)
+    for name in ("startprob_", "transmat_", "means_", "covars_", "history_"):
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+
+
+def test_restarts_keep_the_best_run_of_the_batch(chain_data):
+    _, X, lengths, _ = chain_data
+    batch = GaussianHMM(3, n_restarts=4, max_iter=5, tol=None, init="random", random_state=3)
+    batch.fit(X, lengths)
+    single = GaussianHMM(3, n_restarts=1, max_iter=5, tol=None, init="random", random_state=3)
+    single.fit(X, lengths)
+    # The first restart draws the same seeds as a single run; the kept one is at least as good.
+    assert batch.history_[-1] >= single.history_[-1] - 1e-9
+    assert batch.score(X, lengths) >= single.score(X, lengths) - 1e-6
+
+
+def test_restarts_equal_separate_fits_with_the_same_seeds(chain_data):
+    """Batching restarts changes nothing: each equals a one-restart fit from its seeds."""
+    _, X, lengths, _ = chain_data
+    batch = GaussianHMM(3, n_restarts=2, max_iter=6, tol=None, random_state=5)
+    batch.fit(X, lengths)
+    fits = []
+    for means in _restart_seeds(batch, X, lengths):
+        fits.append(GaussianHMM(3, max_iter=6, tol=None).fit(X, lengths, init_means=means))
+    best = max(fits, key=lambda m: m.history_[-1])
+    np.testing.assert_allclose(batch.history_, best.history_, rtol=1e-10)
+    np.testing.assert_allclose(batch.means_, best.means_, atol=1e-8)
+
+
+def _restart_seeds(model, X, lengths):
+    from evoskill.hmm.init import initial_params
+    from evoskill.hmm.model import _generator
+
+    origin = X.mean(axis=0)
+    params = initial_params(X - origin, lengths, make_topology("ergodic", 3), "diag", 1,
+                            model.min_covar, "k-means++", None, 2, _generator(5))
+    return [params.means[k] + origin for k in range(2)]
+
+
+@pytest.mark.parametrize("n_given", [2, 3, 5])
+def test_init_means_of_any_row_count(chain_data, n_given):
+    true_means, X, lengths, _ = chain_data
+    given = np.vstack([true_means, true_means[:1] + 50.0, true_means[:1] - 50.0])[:n_given]
+    model = GaussianHMM(3, max_iter=1, tol=None, random_state=0)
+    model.fit(X, lengths, init_means=given)
+    assert model.means_.shape == (3, 2)
+    # Far-away extra rows attract no samples, so the three true means are the ones kept.
+    if n_given >= 3:
+        np.testing.assert_allclose(np.sort(model.means_[:, 0]), np.sort(true_means[:, 0]),
+                                   atol=1.0)
+
+
+def test_chain_topologies_put_given_means_in_chain_order(chain_data):
+    means, X, lengths, _ = chain_data
+    model = GaussianHMM(3, topology="left-right", max_iter=5, random_state=0)
+    model.fit(X, lengths, init_means=means[[2, 0, 1]])
+    np.testing.assert_allclose(model.means_, means, atol=0.3)
+
+
+def test_symmetric_topology_ties_emissions_and_decodes_emission_states():
+    rng = np.random.default_rng(0)
+    means = np.array([[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]])
+    pattern = [0, 1, 2, 1, 0]
+    X, lengths, truth = [], [], []
+    for _ in range(4):
+        durations = rng.integers(15, 25, size=5)
+        states = np.repeat(pattern, durations)
+        X.append(means[states] + 0.5 * rng.standard_normal((states.size, 2)))
+        lengths.append(states.size)
+        truth.append(states)
+    X, truth = np.vstack(X), np.concatenate(truth)
+    model = GaussianHMM(3, topology="symmetric", random_state=0).fit(X, lengths)
+    assert model.transmat_.shape == (5, 5)
+    assert model.means_.shape == (3, 2)
+    np.testing.assert_allclose(model.means_, means, atol=0.3)
+    _, states = model.decode(X, lengths)
+    _, hidden = model.decode(X, lengths, hidden=True)
+    assert np.mean(states == truth) > 0.97
+    assert set(np.unique(hidden)) == set(range(5))
+    np.testing.assert_array_equal(model.topology_.emission_of[hidden], states)
+    assert model.predict_proba(X, lengths).shape == (X.shape[0], 3)
+
+
+def test_mixture_emissions_fit_two_clusters_per_state():
+    rng = np.random.default_rng(2)
+    centres = np.array([[[-4.0, 0.0], [4.0, 0.0]], [[0.0, 10.0], [0.0, 16.0]]])
+    states = np.repeat([0, 1, 0, 1], 100)
+    mix = rng.integers(2, size=states.size)
+    X = centres[states, mix] + 0.5 * rng.standard_normal((states.size, 2))
+    model = GaussianHMM(2, n_mix=2, max_iter=50, random_state=0)
+    model.fit(X, [200, 200], init_means=centres.mean(axis=1))
+    assert model.means_.shape == (2, 2, 2) and model.weights_.shape == (2, 2)
+    np.testing.assert_allclose(model.weights_.sum(axis=1), 1.0)
+    found = np.sort(model.means_.reshape(4, 2)[:, 0] + 100 * model.means_.reshape(4, 2)[:, 1])
+    expected = np.sort(centres.reshape(4, 2)[:, 0] + 100 * centres.reshape(4, 2)[:, 1])
+    np.testing.assert_allclose(found, expected, atol=30)
+    single = GaussianHMM(2, max_iter=50, random_state=0).fit(X, [200, 200])
+    assert model.score(X, [200, 200]) > single.score(X, [200, 200]) + 50
+
+
+def test_starved_state_is_reseeded_not_nan():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(120, 2))
+    far = np.array([[1e3, 1e3], [0.0, 0.0], [0.1, 0.0]])
+    model = GaussianHMM(3, max_iter=5, tol=None, random_state=0)
+    model.fit(X, init_means=far)
+    assert np.all(np.isfinite(model.means_)) and np.all(np.isfinite(model.history_))
+    assert np.abs(model.means_).max() < 10  # the state seeded far away was moved to the data
+
+
+def test_sequences_of_different_lengths_and_single_samples(chain_data):
+    _, X, lengths, _ = chain_data
+    with_single = np.concatenate([X, X[:1]])
+    model = GaussianHMM(3, max_iter=5, random_state=0).fit(with_single, list(lengths) + [1])
+    scores = model.score_sequences(with_single, list(lengths) + [1])
+    assert scores.shape == (5,) and np.all(np.isfinite(scores))
+    assert model.score(with_single, list(lengths) + [1]) == pytest.approx(scores.sum())
+    # Scoring sequences together equals scoring them one by one.
+    separate = [model.score(X[s:e]) for s, e in zip(np.r_[0, np.cumsum(lengths)[:-1]],
+                                                  np.cumsum(lengths))]
+    np.testing.assert_allclose(scores[:4], separate, rtol=1e-12)
+
+
+def test_sample_follows_the_model(chain_data):
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, topology="left-right", random_state=0).fit(X, lengths)
+    drawn, states = model.sample(2000, random_state=1)
+    assert drawn.shape == (2000, 2) and states[0] == 0
+    assert np.all(np.diff(states) >= 0)  # left-right never goes back
+    for state in np.unique(states):
+        np.testing.assert_allclose(drawn[states == state].mean(axis=0), model.means_[state],
+                                   atol=0.3)
+    again, _ = model.sample(2000, random_state=1)
+    np.testing.assert_array_equal(drawn, again)
+
+
+def test_warm_start_continues_from_current_parameters(chain_data):
+    _, X, lengths, _ = chain_data
+    full = GaussianHMM(3, max_iter=8, tol=None, random_state=0).fit(X, lengths)
+    half = GaussianHMM(3, max_iter=4, tol=None, random_state=0).fit(X, lengths)
+    half.set_params(warm_start=True)
+    half.fit(X, lengths)
+    np.testing.assert_allclose(half.means_, full.means_, rtol=1e-10)
+    np.testing.assert_allclose(half.history_, full.history_[4:], rtol=1e-10)
+
+
+def test_from_mask_and_named_topologies_describe_their_chains():
+    symmetric = make_topology("symmetric", 3)
+    np.testing.assert_array_equal(symmetric.emission_of, [0, 1, 2, 1, 0])
+    assert symmetric.min_length == 5 and symmetric.tied
+    assert make_topology("bakis", 5).min_length == 3
+    assert make_topology("cyclic", 4).transitions[3, 0]
+    assert make_topology("ergodic", 4).min_length == 1
+    assert from_mask(np.eye(2, dtype=bool)).start.all()
