@@ -5,7 +5,7 @@ Workload: 27,000 samples x 25 dimensions (45 repetitions x 600 samples), c = 6, 
 identical starting points, their ratio, the time of RCA from 25 prototypes to convergence
 relative to 100 FCM iterations, and the peak memory (tracemalloc) of each call.
 
-    python benchmarks/bench_cluster.py [--repeats 3]
+    python benchmarks/bench_cluster.py [--repeats 5]
 
 Runs on a synthetic data set of smoothly moving clustered trajectories (fixed seed) and, if
 available, on the SF, SM and T groups (25 channels) of ``builtin:robonaut``.
@@ -124,7 +124,7 @@ def run(name, X, repeats):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     run("synthetic trajectories (45 x 600)", synthetic_trajectories(), args.repeats)
     robonaut = robonaut_groups()
