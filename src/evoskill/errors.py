@@ -7,3 +7,7 @@ class EvoskillError(Exception):
 
 class DatasetError(EvoskillError, ValueError):
     """A dataset folder, its dataset.toml or one of its recordings is malformed."""
+
+
+class DatasetWarning(UserWarning):
+    """Something in a dataset is usable but suspicious (a constant channel, say)."""

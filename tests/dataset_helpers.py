@@ -1,0 +1,67 @@
+"""Small dataset folders written on the fly for the loader's tests."""
+
+from pathlib import Path
+from textwrap import dedent
+
+import numpy as np
+
+BASE_TOML = """
+name = "tiny"
+rate_hz = 50.0
+
+[groups]
+force = ["fx", "fy", "fz"]
+pos = ["x", "y"]
+
+[preprocess]
+unit_vector = ["force"]
+
+[[recordings]]
+file = "rec1.csv"
+location = 1
+repetition = 1
+
+[[recordings]]
+file = "rec2.csv"
+location = 1
+repetition = 2
+"""
+
+
+def csv_text(n: int = 20, seed: int = 0, columns=("time", "fx", "fy", "fz", "x", "y", "label")) -> str:
+    rng = np.random.default_rng(seed)
+    rows = [",".join(columns)]
+    for i in range(n):
+        values = []
+        for c in columns:
+            if c == "time":
+                values.append(f"{i / 50:.4f}")
+            elif c == "label":
+                values.append(str(1 + (3 * i) // n))
+            else:
+                values.append(f"{rng.normal():.6f}")
+        rows.append(",".join(values))
+    return "\n".join(rows) + "\n"
+
+
+def make_folder(root: Path, toml: str = BASE_TOML, files: dict[str, str] | None = None) -> Path:
+    """Write dataset.toml and the given files; by default rec1.csv and rec2.csv."""
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "dataset.toml").write_text(dedent(toml))
+    if files is None:
+        files = {"rec1.csv": csv_text(seed=1), "rec2.csv": csv_text(seed=2)}
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return root
+
+
+def edit_cell(text: str, row: int, column: str, value: str) -> str:
+    """Replace the cell at data row ``row`` (0-based) of ``column``."""
+    lines = text.splitlines()
+    header = lines[0].split(",")
+    cells = lines[row + 1].split(",")
+    cells[header.index(column)] = value
+    lines[row + 1] = ",".join(cells)
+    return "\n".join(lines) + "\n"
