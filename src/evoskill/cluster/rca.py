@@ -50,7 +50,7 @@ class RCA(ClusterMixin, BaseEstimator):
     among C prototypes split apart only while roughly ``eta * C / (2 K) > 1``, so the thesis's
     eta0 = 1 typically stops at about twice the true number of clusters on well-separated
     blobs, where eta0 = 5 recovers it; on 25-D trajectories with trails between the states,
-    though, eta0 >= 3 can merge everything into one cluster (measured, see the issue 3 notes).
+    though, eta0 >= 3 can merge everything into one cluster (measured with benchmarks/bench_cluster.py data).
 
     The bias can push memberships outside [0, 1]; as in the authors' implementation negative
     values are clipped to 0 and every sample's memberships are rescaled to sum to 1 (the bias
