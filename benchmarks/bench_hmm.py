@@ -2,8 +2,10 @@
 
 Workload (issue 4): 45 sequences x 600 samples x 25 dimensions drawn from a known 6-state model
 with a smooth left-right-ish structure, 6 states, 30 Baum-Welch iterations (no early stop).
-Both libraries start from the same initial parameters, so the timings compare EM itself;
-the restart comparison times evoskill's full fit (initialisation included).
+Both libraries start from the same initial parameters, so the timings compare EM itself.
+hmmlearn is timed with the default BLAS threads and with one BLAS thread (evoskill always
+runs single-threaded BLAS); the speed-up is against the faster of the two.  The restart
+comparison times evoskill's full fit (initialisation and restart screening included).
 
 Run: python benchmarks/bench_hmm.py [--repeat N]
 """
@@ -16,6 +18,7 @@ import tracemalloc
 
 import numpy as np
 from hmmlearn import hmm
+from threadpoolctl import threadpool_limits
 
 from evoskill.hmm import GaussianHMM
 
@@ -87,21 +90,26 @@ def timed(fit, repeat):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--repeat", type=int, default=3, help="timings are the best of N")
     args = parser.parse_args()
     X, lengths = workload()
     print(f"workload: {N_SEQUENCES} sequences x {LENGTH} samples x {N_FEATURES} features, "
           f"{N_STATES} states, {N_ITER} Baum-Welch iterations")
     for covariance in ("diag", "full"):
         params = initial_parameters(X, covariance)
-        t_ref, mem_ref, ref = timed(lambda: hmmlearn_model(params, covariance).fit(X, lengths),
-                                    args.repeat)
+        t_threads, mem_ref, ref = timed(
+            lambda: hmmlearn_model(params, covariance).fit(X, lengths), args.repeat)
+        with threadpool_limits(limits=1, user_api="blas"):
+            t_single, _, _ = timed(lambda: hmmlearn_model(params, covariance).fit(X, lengths),
+                                   args.repeat)
+        t_ref = min(t_threads, t_single)
         t_ours, mem_ours, ours = timed(
             lambda: evoskill_model(params, covariance).fit(X, lengths), args.repeat)
         gap = abs(ours.history_[-1] - ref.monitor_.history[-1]) / abs(ref.monitor_.history[-1])
-        print(f"{covariance:>5}: hmmlearn {t_ref:7.3f} s  evoskill {t_ours:7.3f} s  "
-              f"speed-up {t_ref / t_ours:5.1f}x  | peak memory hmmlearn {mem_ref:6.1f} MiB  "
-              f"evoskill {mem_ours:6.1f} MiB  | final log-likelihood rel. diff {gap:.1e}")
+        print(f"{covariance:>5}: hmmlearn {t_threads:7.3f} s (1 BLAS thread {t_single:7.3f} s)  "
+              f"evoskill {t_ours:6.3f} s  speed-up {t_ref / t_ours:5.1f}x  | peak memory "
+              f"hmmlearn {mem_ref:5.1f} MiB  evoskill {mem_ours:5.1f} MiB  | final "
+              f"log-likelihood rel. diff {gap:.1e}")
     for covariance in ("diag", "full"):
         times = {}
         for n_restarts in (1, 10):

@@ -113,14 +113,26 @@ def test_restarts_equal_separate_fits_with_the_same_seeds(chain_data):
     np.testing.assert_allclose(batch.means_, best.means_, atol=1e-8)
 
 
-def _restart_seeds(model, X, lengths):
+def test_screening_continues_the_restarts_leading_after_screen_iter(chain_data):
+    _, X, lengths, _ = chain_data
+    batch = GaussianHMM(3, n_restarts=4, max_iter=8, tol=None, screen_iter=2, screen_keep=1,
+                        init="random", random_state=2).fit(X, lengths)
+    seeds = _restart_seeds(batch, X, lengths, 4, "random", 2)
+    short = [GaussianHMM(3, max_iter=2, tol=None).fit(X, lengths, init_means=m) for m in seeds]
+    leader = seeds[int(np.argmax([m.history_[-1] for m in short]))]
+    continued = GaussianHMM(3, max_iter=8, tol=None).fit(X, lengths, init_means=leader)
+    np.testing.assert_allclose(batch.history_, continued.history_, rtol=1e-10)
+    assert batch.n_iter_ == 8
+
+
+def _restart_seeds(model, X, lengths, n_sets=2, init="k-means++", seed=5):
     from evoskill.hmm.init import initial_params
     from evoskill.hmm.model import _generator
 
     origin = X.mean(axis=0)
     params = initial_params(X - origin, lengths, make_topology("ergodic", 3), "diag", 1,
-                            model.min_covar, "k-means++", None, 2, _generator(5))
-    return [params.means[k] + origin for k in range(2)]
+                            model.min_covar, init, None, n_sets, _generator(seed))
+    return [params.means[k] + origin for k in range(n_sets)]
 
 
 @pytest.mark.parametrize("n_given", [2, 3, 5])

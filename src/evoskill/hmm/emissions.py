@@ -25,28 +25,21 @@ LOG_2PI = np.log(2.0 * np.pi)
 
 
 def log_density(grid, means, covars, kind):
-    """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C)."""
+    """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C).
+
+    Padding rows get 0 for diagonal and spherical models (their design row is 0).
+    """
     K, C, D = means.shape
     if kind == "full":
         return _log_density_full(grid.X, means, covars)
-    if kind == "diag":
-        precision = 1.0 / covars
-        log_det = np.log(covars).sum(axis=-1)
-        # [x, x^2] . [-2 mu / var, 1 / var] + sum mu^2 / var: one product for all terms
-        coefficients = np.concatenate([-2.0 * means * precision, precision], axis=-1)
-        quadratic = np.matmul(grid.XX, coefficients.transpose(0, 2, 1))
-        quadratic += (means ** 2 * precision).sum(axis=-1)[:, None, :]
-    else:
-        precision = 1.0 / covars
-        log_det = D * np.log(covars)
-        quadratic = ((grid.X2.sum(axis=1)[None, :, None]
-                      - 2.0 * np.matmul(grid.X, means.transpose(0, 2, 1))
-                      + (means ** 2).sum(axis=-1)[:, None, :]) * precision[:, None, :])
-    # The expanded square can round slightly below zero for a sample at a mean.
-    np.maximum(quadratic, 0.0, out=quadratic)
-    quadratic += D * LOG_2PI + log_det[:, None, :]
-    quadratic *= -0.5
-    return quadratic
+    variances = covars if kind == "diag" else np.repeat(covars[..., None], D, axis=-1)
+    precision = 1.0 / variances
+    constant = (D * LOG_2PI + np.log(variances).sum(axis=-1)
+                + (means ** 2 * precision).sum(axis=-1))
+    # -0.5 (x - mu)^T Sigma^-1 (x - mu) + const is linear in [x, x^2, 1]: one product.
+    coefficients = -0.5 * np.concatenate(
+        [-2.0 * means * precision, precision, constant[..., None]], axis=-1)
+    return np.matmul(grid.design, coefficients.transpose(0, 2, 1))
 
 
 def _log_density_full(X, means, covars):
@@ -82,20 +75,22 @@ def mixture_log_prob(log_components, log_weights):
 
 
 def moments(grid, posterior, kind):
-    """Occupancy (K, C), first (K, C, D) and second moments of the data per component."""
-    occupancy = np.ones(posterior.shape[1]) @ posterior
-    weighted_t = posterior.transpose(0, 2, 1)
+    """Occupancy (K, C), first (K, C, D) and second moments of the data per component.
+
+    ``posterior`` (K, rows, C) must be 0 on padding rows.
+    """
     D = grid.X.shape[1]
-    if kind == "full":
-        first = np.matmul(weighted_t, grid.X)
-        K, C = occupancy.shape
-        second = np.empty((K, C, D, D))
-        for k in range(K):
-            for c in range(C):
-                second[k, c] = (grid.X * posterior[k, :, c, None]).T @ grid.X
-        return occupancy, first, second
-    both = np.matmul(weighted_t, grid.XX)
-    return occupancy, both[..., :D], both[..., D:]
+    weighted_t = posterior.transpose(0, 2, 1)
+    linear = np.matmul(weighted_t, grid.design)
+    occupancy, first = linear[..., 2 * D], linear[..., :D]
+    if kind != "full":
+        return occupancy, first, linear[..., D:2 * D]
+    K, C = occupancy.shape
+    second = np.empty((K, C, D, D))
+    for k in range(K):
+        for c in range(C):
+            second[k, c] = (grid.X * posterior[k, :, c, None]).T @ grid.X
+    return occupancy, first, second
 
 
 def maximise(occupancy, first, second, kind, min_covar):

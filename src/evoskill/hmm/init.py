@@ -71,7 +71,8 @@ def kmeans_plusplus(X, n_seeds, rng, given=None):
     seeds = [] if given is None else list(given)
     if not seeds:
         seeds.append(X[rng.integers(X.shape[0])])
-    nearest = np.min([((X - s) ** 2).sum(axis=1) for s in seeds], axis=0)
+    squared = (X ** 2).sum(axis=1)
+    nearest = np.min([_squared_distances(X, squared, s) for s in seeds], axis=0)
     while len(seeds) < n_seeds:
         total = nearest.sum()
         if total > 0:
@@ -79,8 +80,12 @@ def kmeans_plusplus(X, n_seeds, rng, given=None):
         else:  # every sample already coincides with a seed
             chosen = rng.integers(X.shape[0])
         seeds.append(X[chosen])
-        nearest = np.minimum(nearest, ((X - X[chosen]) ** 2).sum(axis=1))
+        np.minimum(nearest, _squared_distances(X, squared, X[chosen]), out=nearest)
     return np.array(seeds[:n_seeds])
+
+
+def _squared_distances(X, squared, point):
+    return np.maximum(squared - 2.0 * (X @ point) + point @ point, 0.0)
 
 
 def seeds_from_given(X, init_means, n_seeds, rng):

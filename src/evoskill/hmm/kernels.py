@@ -25,7 +25,7 @@ import numpy as np
 TINY = np.finfo(float).tiny
 # A rescaling factor below this means the scaled recursion may have lost precision.
 UNDERFLOW = 1e-200
-RESCALE_EVERY = 4
+RESCALE_EVERY = 8
 
 
 def last_axis_max(values):
@@ -60,9 +60,9 @@ class Posteriors:
 
 def loglikelihood(log_b, startprob, transmat):
     """Log-likelihood (K, S) of every lane by the scaled forward recursion."""
-    b = np.exp(log_b)
-    store = np.empty((b.shape[0], 1) + b.shape[1:])
-    loglik, failed = _recurse(store, log_b[0], b[:, None], startprob, transmat[None])
+    after = np.exp(log_b)[:, None]
+    loglik, failed = _recurse(after, np.empty_like(after), log_b[0], after.copy(), startprob,
+                              transmat[None])
     if failed.any():
         k, s = np.nonzero(failed)
         loglik[k, s] = _log_forward(log_b[:, k, s].transpose(1, 0, 2),
@@ -81,20 +81,15 @@ def forward_backward(log_b, startprob, transmat, valid_pair):
     valid_pair : (Tp - 1, S) bool, True where steps t and t+1 both lie inside the sequence
     """
     Tp = log_b.shape[0]
-    transposed = transmat.transpose(0, 2, 1)
-    # One loop runs both recursions: alpha_t = (alpha_{t-1} A) * b_t forwards and, backwards,
-    # u_t = b_t * beta_t = (u_{t+1} A^T) * b_t (Rabiner eqs. 20, 25).
+    # One loop runs both recursions (Rabiner eqs. 20, 25): forwards alpha_t =
+    # (alpha_{t-1} A) * b_t, backwards beta_t = u_{t+1} A^T and u_t = beta_t * b_t.
     paired = np.empty((Tp, 2) + log_b.shape[1:])
     b = np.exp(log_b, out=paired[:, 0])
     paired[:, 1] = b[::-1]
-    store = np.empty_like(paired)
-    loglik, failed = _recurse(store, log_b[0], paired, startprob,
-                              np.stack([transmat, transposed]))
-    alpha = store[:, 0]
-    ahead = store[::-1, 1]
-    beta = np.empty_like(b)
-    beta[-1] = 1.0
-    beta[:-1] = _per_set_matmul(ahead[1:], transposed)
+    after, before = np.empty_like(paired), np.empty_like(paired)
+    loglik, failed = _recurse(after, before, log_b[0], paired, startprob,
+                              np.stack([transmat, transmat.transpose(0, 2, 1)]))
+    alpha, ahead, beta = after[:, 0], after[::-1, 1], before[::-1, 1]
     gamma = alpha * beta
     norm = last_axis_sum(gamma)
     failed |= (norm < UNDERFLOW).any(axis=0)
@@ -150,32 +145,37 @@ def viterbi(log_b, startprob, transmat, lengths):
     return final.max(axis=1), paths
 
 
-def _recurse(store, log_b0, b, startprob, matrices):
-    """Scaled recursions z_t = (z_{t-1} M) * b_t for stacked chains, in place in ``store``.
+def _recurse(after, before, log_b0, b, startprob, matrices):
+    """Scaled recursions z_t = (z_{t-1} M) * b_t for stacked chains, in place.
 
-    ``store`` and ``b`` are (Tp, R, K, S, H) for R stacked recursions with matrices
-    (R, K, H, H); recursion 0 is the forward one and starts from startprob * b_0 (in log
-    space: the allowed start states may all be improbable); the others start from b_0.
-    Every RESCALE_EVERY steps (and at the last) each chain is rescaled to sum 1.
+    ``after``, ``before`` and ``b`` are (Tp, R, K, S, H) for R stacked chains with matrices
+    (R, K, H, H): ``before[t] = after[t-1] M`` and ``after[t] = before[t] * b[t]``
+    (``before[0]`` = 1).  Chain 0 is the forward one and starts from startprob * b_0 (in log
+    space: the allowed start states may all be improbable); the others start from b_0.  Every
+    RESCALE_EVERY steps (and at the last) ``after[t]`` of each chain is rescaled to sum 1.
 
     Returns the forward log-likelihood without shifts and the lanes that underflowed.
     """
     Tp = b.shape[0]
-    store[0] = b[0]
-    store[0, 0], loglik, failed = _normalise_log(safe_log(startprob)[:, None, :] + log_b0)
+    before[0] = 1.0
+    after[0] = b[0]
+    after[0, 0], loglik, failed = _normalise_log(safe_log(startprob)[:, None, :] + log_b0)
     rescaled = [t for t in range(1, Tp) if t % RESCALE_EVERY == 0 or t == Tp - 1]
     factors = np.empty((len(rescaled),) + b.shape[1:4])
     ones = np.ones(b.shape[-1])
     position = 0
+    next_rescale = rescaled[0] if rescaled else Tp
     for t in range(1, Tp):
-        current = store[t]
-        np.matmul(store[t - 1], matrices, out=current)
-        current *= b[t]
-        if position < len(rescaled) and rescaled[position] == t:
+        current = after[t]
+        np.matmul(after[t - 1], matrices, out=before[t])
+        np.multiply(before[t], b[t], out=current)
+        if t == next_rescale:
             factor = factors[position]
             np.matmul(current, ones, out=factor)
-            current /= np.maximum(factor, TINY)[..., None]
+            factor += TINY  # never zero; negligible otherwise
+            current /= factor[..., None]
             position += 1
+            next_rescale = rescaled[position] if position < len(rescaled) else Tp
     if rescaled:
         failed |= (factors < UNDERFLOW).any(axis=(0, 1))
         loglik += np.log(np.maximum(factors[:, 0], TINY)).sum(axis=0)
@@ -186,13 +186,6 @@ def _sets_first(values):
     """(T, K, S, H) -> contiguous (K, T * S, H)."""
     T, K, S, H = values.shape
     return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, T * S, H)
-
-
-def _per_set_matmul(values, matrices):
-    """values (T, K, S, H) times matrices (K, H, H), set by set."""
-    T, K, S, H = values.shape
-    product = np.matmul(_sets_first(values), matrices)
-    return product.reshape(K, T, S, H).transpose(1, 0, 2, 3)
 
 
 def _normalise_log(log_values):

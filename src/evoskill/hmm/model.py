@@ -8,7 +8,7 @@ import numpy as np
 
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import emissions, em, kernels
 from .init import INIT_METHODS, initial_params
@@ -22,10 +22,16 @@ def _single_threaded_blas(method):
 
     @functools.wraps(method)
     def wrapper(*args, **kwargs):
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas_controller().limit(limits=1, user_api="blas"):
             return method(*args, **kwargs)
 
     return wrapper
+
+
+@functools.cache
+def _blas_controller():
+    # Inspecting the loaded libraries takes tens of milliseconds: do it once per process.
+    return ThreadpoolController()
 
 
 class GaussianHMM(BaseEstimator):
@@ -51,8 +57,14 @@ class GaussianHMM(BaseEstimator):
     min_covar : float
         Floor on covariance eigenvalues (variances for diag / spherical).
     n_restarts : int
-        Initialisations fitted side by side; the one with the highest final log-likelihood
-        is kept.  With ``init_means`` the first restart starts from them.
+        Initialisations fitted side by side (batched in the same array operations); the one
+        with the highest final log-likelihood is kept.  With ``init_means`` the first restart
+        starts from them.
+    screen_iter : int or None
+        Short-run screening of restarts (Biernacki, Celeux & Govaert 2003): after this many
+        iterations only the ``screen_keep`` restarts with the highest log-likelihood go on.
+        None runs every restart to the end.
+    screen_keep : int
     init : {"k-means++", "random"}
         How restarts without given means seed the emission means (k-means++ seeding or
         random samples).  For chain topologies the seeds are put in chain order by the mean
@@ -79,8 +91,8 @@ class GaussianHMM(BaseEstimator):
     """
 
     def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
-                 max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, init="k-means++",
-                 random_state=None, warm_start=False):
+                 max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, screen_iter=5,
+                 screen_keep=2, init="k-means++", random_state=None, warm_start=False):
         self.n_states = n_states
         self.covariance = covariance
         self.n_mix = n_mix
@@ -89,6 +101,8 @@ class GaussianHMM(BaseEstimator):
         self.tol = tol
         self.min_covar = min_covar
         self.n_restarts = n_restarts
+        self.screen_iter = screen_iter
+        self.screen_keep = screen_keep
         self.init = init
         self.random_state = random_state
         self.warm_start = warm_start
@@ -135,7 +149,7 @@ class GaussianHMM(BaseEstimator):
         n_sets = params.startprob.shape[0]
         history = [[] for _ in range(n_sets)]
         active = np.arange(n_sets)
-        for _ in range(self.max_iter):
+        for iteration in range(1, self.max_iter + 1):
             current = params.take(active)
             stats = em.expectations(current, grid, topology, self.covariance)
             params.put(active, em.maximisation(current, stats, grid, self.covariance,
@@ -146,6 +160,9 @@ class GaussianHMM(BaseEstimator):
                 if self.tol is not None and len(history[k]) > 1:
                     still[position] = history[k][-1] - history[k][-2] >= self.tol
             active = active[still]
+            if iteration == self.screen_iter and active.size > self.screen_keep:
+                latest = np.array([history[k][-1] for k in active])
+                active = np.sort(active[np.argsort(-latest, kind="stable")[:self.screen_keep]])
             if active.size == 0:
                 break
         return history
@@ -269,6 +286,9 @@ class GaussianHMM(BaseEstimator):
         _check_int("n_mix", self.n_mix, 1)
         _check_int("max_iter", self.max_iter, 1)
         _check_int("n_restarts", self.n_restarts, 1)
+        _check_int("screen_keep", self.screen_keep, 1)
+        if self.screen_iter is not None:
+            _check_int("screen_iter", self.screen_iter, 1)
         if self.covariance not in emissions.COVARIANCE_TYPES:
             raise ValueError(f"covariance must be one of {emissions.COVARIANCE_TYPES}, got "
                              f"{self.covariance!r}")

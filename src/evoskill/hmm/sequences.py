@@ -21,11 +21,12 @@ class Grid:
     valid: np.ndarray  # (padded * S,) row holds a sample
     valid_pair: np.ndarray  # (padded - 1, S): steps t and t + 1 inside the sequence
     X: np.ndarray  # (padded * S, D)
-    XX: np.ndarray  # [X, X ** 2]
+    design: np.ndarray  # [X, X ** 2, 1]: Gaussian log-densities and moments are linear in it
 
     @property
     def X2(self):
-        return self.XX[:, self.X.shape[1]:]
+        D = self.X.shape[1]
+        return self.design[:, D:2 * D]
 
     @property
     def n_sequences(self) -> int:
@@ -72,7 +73,8 @@ def make_grid(X, lengths) -> Grid:
     grid_X = np.zeros((padded * S, X.shape[1]))
     grid_X[rows] = X
     valid_pair = np.arange(padded - 1)[:, None] < (lengths[None, :] - 1)
-    return Grid(lengths, rows, valid, valid_pair, grid_X, np.hstack([grid_X, grid_X ** 2]))
+    design = np.hstack([grid_X, grid_X ** 2, valid[:, None].astype(float)])
+    return Grid(lengths, rows, valid, valid_pair, grid_X, design)
 
 
 def check_X(X, n_features=None):
