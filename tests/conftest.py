@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import pytest
+from threadpoolctl import threadpool_limits
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 WIPING = SHARED_DATA / "wiping-circular"
@@ -11,3 +12,7 @@ def wiping_path() -> Path:
     if not (WIPING / "dataset.toml").is_file():
         pytest.fail(f"the shared wiping dataset is missing at {WIPING}")
     return WIPING
+
+
+# The suite runs on 2 shared cores: one BLAS thread per process avoids oversubscription.
+threadpool_limits(1)

@@ -5,6 +5,8 @@ from textwrap import dedent
 
 import numpy as np
 
+from evoskill.data import Dataset
+
 BASE_TOML = """
 name = "tiny"
 rate_hz = 50.0
@@ -65,3 +67,18 @@ def edit_cell(text: str, row: int, column: str, value: str) -> str:
     cells[header.index(column)] = value
     lines[row + 1] = ",".join(cells)
     return "\n".join(lines) + "\n"
+
+
+def assert_same_dataset(a: Dataset, b: Dataset) -> None:
+    assert a.name == b.name and a.groups == b.groups and a.metadata == b.metadata
+    assert a.preprocess == b.preprocess
+    assert len(a.recordings) == len(b.recordings)
+    for ra, rb in zip(a.recordings, b.recordings):
+        assert (ra.name, ra.location, ra.repetition, ra.columns) == (rb.name, rb.location, rb.repetition, rb.columns)
+        assert ra.rate_hz == rb.rate_hz
+        assert ra.values.dtype == rb.values.dtype == np.float64
+        assert np.array_equal(ra.values, rb.values)
+        for x, y in ((ra.time, rb.time), (ra.labels, rb.labels)):
+            assert (x is None) == (y is None)
+            if x is not None:
+                assert np.array_equal(x, y)

@@ -3,25 +3,10 @@
 import numpy as np
 import pandas as pd
 import pytest
-from dataset_helpers import BASE_TOML, csv_text, make_folder
+from dataset_helpers import BASE_TOML, assert_same_dataset, csv_text, make_folder
 
-from evoskill.data import Dataset, load_dataset, write_dataset
+from evoskill.data import load_dataset, write_dataset
 from evoskill.errors import DatasetError
-
-
-def assert_same_dataset(a: Dataset, b: Dataset) -> None:
-    assert a.name == b.name and a.groups == b.groups and a.metadata == b.metadata
-    assert a.preprocess == b.preprocess
-    assert len(a.recordings) == len(b.recordings)
-    for ra, rb in zip(a.recordings, b.recordings):
-        assert (ra.name, ra.location, ra.repetition, ra.columns) == (rb.name, rb.location, rb.repetition, rb.columns)
-        assert ra.rate_hz == rb.rate_hz
-        assert ra.values.dtype == rb.values.dtype == np.float64
-        assert np.array_equal(ra.values, rb.values)
-        for x, y in ((ra.time, rb.time), (ra.labels, rb.labels)):
-            assert (x is None) == (y is None)
-            if x is not None:
-                assert np.array_equal(x, y)
 
 
 def test_wiping_dataset_loads_with_its_layout(wiping_path):

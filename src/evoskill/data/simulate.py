@@ -15,7 +15,7 @@ Task. Six episodes -- reach, envelop, grasp, tug, release, withdraw -- pass elev
 whose qualitative states (labels 1..6) read 1,2,3,4,5,6,5,4,3,2,1: withdraw and release pass
 the states of reach and envelop in reverse (the symmetry of thesis 4.5). Segment durations
 vary per repetition (log-normal, 20 %) and per location (10 %); a repetition lasts about a
-minute. Transitions between states are smooth (a Gaussian-blurred step of 0.6 s), so samples
+minute. Transitions between states are smooth (a Gaussian-blurred step of 0.3 s), so samples
 leave trails between clusters, as the thesis observed.
 
 Informative groups. Each state has a prototype in SF, SM and T; the sample is the blend of
