@@ -74,13 +74,17 @@ def evoskill_model(params, covariance):
     return model
 
 
-def timed(fit, repeat):
-    """Best wall time of ``repeat`` runs and the peak traced memory of one run."""
-    best = np.inf
+def timed(fit, repeat, budget=30.0):
+    """Best wall time of up to ``repeat`` runs (fewer once ``budget`` seconds are spent) and
+    the peak traced memory of one more run."""
+    best, spent = np.inf, 0.0
     for _ in range(repeat):
         start = time.perf_counter()
         model = fit()
-        best = min(best, time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        best, spent = min(best, elapsed), spent + elapsed
+        if spent > budget:
+            break
     tracemalloc.start()
     fit()
     peak = tracemalloc.get_traced_memory()[1]

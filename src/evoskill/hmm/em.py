@@ -35,7 +35,7 @@ class Expectations:
     loglik: np.ndarray  # (K, S)
     start: np.ndarray  # (K, H) expected start counts
     xi_sum: np.ndarray  # (K, H, H) expected transition counts
-    component_posterior: np.ndarray  # (K, n, C)
+    component_posterior: np.ndarray  # (K, rows, C), 0 on padding
     best_state_log_density: np.ndarray  # (K, rows): best state's log density, 0 on padding
 
 

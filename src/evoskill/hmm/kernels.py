@@ -1,8 +1,11 @@
 """Forward-backward and Viterbi recursions batched over restarts and sequences.
 
 Arrays are time-major ``(Tp, K, S, H)``: Tp steps (sequences padded to the longest), K
-parameter sets (restarts), S sequences, H hidden positions, so that each step of a recursion is
-one matrix product on a contiguous ``(K, S, H)`` slab.  Padding carries the log-emission 0
+parameter sets (restarts), S sequences, H hidden positions.  The forward recursion and the
+backward one (run in reversed time) share one Python loop: each step is one matrix product
+and one multiplication on a contiguous ``(K, S, 2H)`` slab holding both, so the per-step
+interpreter cost -- which dominates for a few states -- is paid once for every restart,
+sequence and direction.  Padding carries the log-emission 0
 (emission probability 1 in every state): since transition rows sum to 1 the forward mass, and
 hence the likelihood, is unchanged by padding, and the backward variable is 1 at every
 sequence's true end, so the recursions need no masks; callers mask padded posteriors.
@@ -60,9 +63,9 @@ class Posteriors:
 
 def loglikelihood(log_b, startprob, transmat):
     """Log-likelihood (K, S) of every lane by the scaled forward recursion."""
-    after = np.exp(log_b)[:, None]
-    loglik, failed = _recurse(after, np.empty_like(after), log_b[0], after.copy(), startprob,
-                              transmat[None])
+    b = np.exp(log_b)
+    loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
+                              transmat, n_chains=1)
     if failed.any():
         k, s = np.nonzero(failed)
         loglik[k, s] = _log_forward(log_b[:, k, s].transpose(1, 0, 2),
@@ -80,16 +83,18 @@ def forward_backward(log_b, startprob, transmat, valid_pair):
     transmat : (K, H, H)
     valid_pair : (Tp - 1, S) bool, True where steps t and t+1 both lie inside the sequence
     """
-    Tp = log_b.shape[0]
-    # One loop runs both recursions (Rabiner eqs. 20, 25): forwards alpha_t =
-    # (alpha_{t-1} A) * b_t, backwards beta_t = u_{t+1} A^T and u_t = beta_t * b_t.
-    paired = np.empty((Tp, 2) + log_b.shape[1:])
-    b = np.exp(log_b, out=paired[:, 0])
-    paired[:, 1] = b[::-1]
+    Tp, K, S, H = log_b.shape
+    # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
+    # forwards alpha_t = (alpha_{t-1} A) * b_t; backwards beta_t = u_{t+1} A^T and
+    # u_t = beta_t * b_t, in reversed time.
+    paired = np.concatenate([log_b, log_b[::-1]], axis=-1)
+    np.exp(paired, out=paired)
+    both = np.zeros((K, 2 * H, 2 * H))
+    both[:, :H, :H] = transmat
+    both[:, H:, H:] = transmat.transpose(0, 2, 1)
     after, before = np.empty_like(paired), np.empty_like(paired)
-    loglik, failed = _recurse(after, before, log_b[0], paired, startprob,
-                              np.stack([transmat, transmat.transpose(0, 2, 1)]))
-    alpha, ahead, beta = after[:, 0], after[::-1, 1], before[::-1, 1]
+    loglik, failed = _recurse(after, before, log_b[0], paired, startprob, both, n_chains=2)
+    alpha, ahead, beta = after[..., :H], after[::-1, ..., H:], before[::-1, ..., H:]
     gamma = alpha * beta
     norm = last_axis_sum(gamma)
     failed |= (norm < UNDERFLOW).any(axis=0)
@@ -145,24 +150,29 @@ def viterbi(log_b, startprob, transmat, lengths):
     return final.max(axis=1), paths
 
 
-def _recurse(after, before, log_b0, b, startprob, matrices):
-    """Scaled recursions z_t = (z_{t-1} M) * b_t for stacked chains, in place.
+def _recurse(after, before, log_b0, b, startprob, matrices, n_chains):
+    """Scaled recursions z_t = (z_{t-1} M) * b_t for chains side by side, in place.
 
-    ``after``, ``before`` and ``b`` are (Tp, R, K, S, H) for R stacked chains with matrices
-    (R, K, H, H): ``before[t] = after[t-1] M`` and ``after[t] = before[t] * b[t]``
-    (``before[0]`` = 1).  Chain 0 is the forward one and starts from startprob * b_0 (in log
-    space: the allowed start states may all be improbable); the others start from b_0.  Every
-    RESCALE_EVERY steps (and at the last) ``after[t]`` of each chain is rescaled to sum 1.
+    ``after``, ``before`` and ``b`` are (Tp, K, S, n_chains * H) and ``matrices``
+    (K, n_chains * H, n_chains * H) block-diagonal: ``before[t] = after[t-1] M`` and
+    ``after[t] = before[t] * b[t]``, ``before[0] = 1``.  The first chain is the forward one
+    and starts from startprob * b_0 (in log space: the allowed start states may all be
+    improbable); the others start from b_0.  Every RESCALE_EVERY steps (and at the last)
+    each chain of ``after[t]`` is rescaled to sum 1.
 
     Returns the forward log-likelihood without shifts and the lanes that underflowed.
     """
-    Tp = b.shape[0]
+    Tp, K, S, width = b.shape
+    H = width // n_chains
     before[0] = 1.0
     after[0] = b[0]
-    after[0, 0], loglik, failed = _normalise_log(safe_log(startprob)[:, None, :] + log_b0)
+    after[0, ..., :H], loglik, failed = _normalise_log(safe_log(startprob)[:, None, :] + log_b0)
     rescaled = [t for t in range(1, Tp) if t % RESCALE_EVERY == 0 or t == Tp - 1]
-    factors = np.empty((len(rescaled),) + b.shape[1:4])
-    ones = np.ones(b.shape[-1])
+    factors = np.empty((len(rescaled), K, S, n_chains))
+    chain_of = np.repeat(np.eye(n_chains), H, axis=0)  # (width, n_chains) indicator
+    if K == 1:  # plain 2-D products are cheaper than stacked ones
+        after, before, b, matrices, factors = after[:, 0], before[:, 0], b[:, 0], matrices[0], \
+            factors[:, 0]
     position = 0
     next_rescale = rescaled[0] if rescaled else Tp
     for t in range(1, Tp):
@@ -171,14 +181,16 @@ def _recurse(after, before, log_b0, b, startprob, matrices):
         np.multiply(before[t], b[t], out=current)
         if t == next_rescale:
             factor = factors[position]
-            np.matmul(current, ones, out=factor)
+            np.matmul(current, chain_of, out=factor)
             factor += TINY  # never zero; negligible otherwise
-            current /= factor[..., None]
+            chains = current.reshape(current.shape[:-1] + (n_chains, H))
+            chains /= factor[..., None]
             position += 1
             next_rescale = rescaled[position] if position < len(rescaled) else Tp
     if rescaled:
-        failed |= (factors < UNDERFLOW).any(axis=(0, 1))
-        loglik += np.log(np.maximum(factors[:, 0], TINY)).sum(axis=0)
+        factors = factors.reshape(len(rescaled), K, S, n_chains)
+        failed |= (factors < UNDERFLOW).any(axis=(0, 3))
+        loglik += np.log(factors[..., 0]).sum(axis=0)
     return loglik, failed
 
 
