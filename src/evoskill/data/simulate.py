@@ -60,7 +60,7 @@ N_STATES = 6
 SEGMENT_STATES = np.array([0, 1, 2, 3, 4, 5, 4, 3, 2, 1, 0])
 SEGMENT_SECONDS = np.array([4.0, 6.0, 5.0, 5.0, 5.0, 7.0, 5.0, 5.0, 5.0, 6.0, 4.0])
 TRANSITION_BLUR_S = 0.3
-RESOLUTION = 1e-4
+DECIMALS = 4  # sensor resolution 1e-4
 INFORMATIVE_GROUPS = ("SF", "SM", "T")
 
 _AXES = ("x", "y", "z")
@@ -250,9 +250,9 @@ def _simulate_recording(rng: np.random.Generator, location: _Location, home: np.
     finger_torque = closure * grip * np.linspace(0.2, 0.8, 12) + rng.normal(0, 0.05, (m, 12))
     hand = np.hstack([finger_force, finger_position, finger_torque, tactile])
 
-    quantise = lambda x: np.round(x / RESOLUTION) * RESOLUTION  # noqa: E731
-    arm_table = Table(ARM_COLUMNS, quantise(arm), None, labels.astype(np.int64))
-    hand_table = Table(HAND_COLUMNS, quantise(hand), None, None)
+    # k / 10**4 is correctly rounded, so every value has a short exact decimal form.
+    arm_table = Table(ARM_COLUMNS, np.round(arm, DECIMALS), None, labels.astype(np.int64))
+    hand_table = Table(HAND_COLUMNS, np.round(hand, DECIMALS), None, None)
     return arm_table, hand_table
 
 

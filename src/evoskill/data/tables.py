@@ -39,14 +39,18 @@ def read_table(
     labels = None
     if label_column in frame.columns:
         labels = _labels(frame.pop(label_column), shown_as, label_column)
-    numeric = _numeric(frame, shown_as)
+    columns = tuple(map(str, frame.columns))
+    values = _numeric(frame, shown_as)
     if nan_policy == "interpolate":
-        numeric = _interpolate_gaps(numeric, shown_as)
+        values = _interpolate_gaps(values, columns, shown_as)
     else:
-        _reject_non_finite(numeric, shown_as)
+        _reject_non_finite(values, columns, shown_as)
     time = None
-    if time_column in numeric.columns:
-        time = numeric.pop(time_column).to_numpy(dtype=np.float64)
+    if time_column in columns:
+        index = columns.index(time_column)
+        time = values[:, index].copy()
+        values = np.delete(values, index, axis=1)
+        columns = columns[:index] + columns[index + 1 :]
         steps = np.diff(time)
         if np.any(steps <= 0):
             row = int(np.argmax(steps <= 0)) + 1
@@ -55,8 +59,7 @@ def read_table(
                 f"not increase (previous row has {time[row - 1]!r}); expected seconds, strictly "
                 "increasing"
             )
-    values = np.ascontiguousarray(numeric.to_numpy(dtype=np.float64))
-    return Table(tuple(map(str, numeric.columns)), values, time, labels)
+    return Table(columns, np.ascontiguousarray(values), time, labels)
 
 
 def _row(index: int) -> str:
@@ -82,11 +85,11 @@ def _read_frame(path: Path, shown_as: str) -> pd.DataFrame:
         raise DatasetError(f"{shown_as}: not a readable CSV file: {error}") from None
 
 
-def _numeric(frame: pd.DataFrame, shown_as: str) -> pd.DataFrame:
-    """Every column as float; the first non-numeric cell is reported with column and row."""
-    for column in frame.columns:
-        series = frame[column]
-        if pd.api.types.is_bool_dtype(series) or not pd.api.types.is_numeric_dtype(series):
+def _numeric(frame: pd.DataFrame, shown_as: str) -> np.ndarray:
+    """All columns as one float array; the first non-numeric cell is reported with column and row."""
+    for column, dtype in frame.dtypes.items():
+        if pd.api.types.is_bool_dtype(dtype) or not pd.api.types.is_numeric_dtype(dtype):
+            series = frame[column]
             converted = pd.to_numeric(series, errors="coerce")
             bad = converted.isna() & series.notna()
             if bad.any():
@@ -96,31 +99,31 @@ def _numeric(frame: pd.DataFrame, shown_as: str) -> pd.DataFrame:
                     "not a number"
                 )
             frame[column] = converted
-    return frame.astype(np.float64)
+    return frame.to_numpy(dtype=np.float64)
 
 
-def _reject_non_finite(frame: pd.DataFrame, shown_as: str) -> None:
-    values = frame.to_numpy()
+def _reject_non_finite(values: np.ndarray, columns: tuple[str, ...], shown_as: str) -> None:
     bad = ~np.isfinite(values)
     if bad.any():
         row, col = np.argwhere(bad)[0]
         what = "NaN (an empty or 'nan' cell)" if np.isnan(values[row, col]) else "infinite"
         raise DatasetError(
-            f"{shown_as}: column '{frame.columns[col]}', row {_row(row)}: {what}; expected a "
+            f"{shown_as}: column '{columns[col]}', row {_row(row)}: {what}; expected a "
             "finite number (set nan_policy = \"interpolate\" in dataset.toml to fill gaps by "
             "linear interpolation in time)"
         )
 
 
-def _interpolate_gaps(frame: pd.DataFrame, shown_as: str) -> pd.DataFrame:
+def _interpolate_gaps(values: np.ndarray, columns: tuple[str, ...], shown_as: str) -> np.ndarray:
     """Linear interpolation in sample order; gaps at the edges take the nearest value."""
-    frame = frame.mask(~np.isfinite(frame.to_numpy()))
-    empty = frame.columns[frame.isna().all().to_numpy()]
+    finite = np.isfinite(values)
+    if finite.all():
+        return values
+    empty = np.flatnonzero(~finite.any(axis=0))
     if len(empty):
-        raise DatasetError(
-            f"{shown_as}: column '{empty[0]}' has no finite value to interpolate from"
-        )
-    return frame.interpolate(method="linear", limit_direction="both")
+        raise DatasetError(f"{shown_as}: column '{columns[empty[0]]}' has no finite value to interpolate from")
+    frame = pd.DataFrame(np.where(finite, values, np.nan))
+    return frame.interpolate(method="linear", limit_direction="both").to_numpy()
 
 
 def _labels(series: pd.Series, shown_as: str, column: str) -> np.ndarray:
