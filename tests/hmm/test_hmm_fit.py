@@ -242,6 +242,21 @@ def test_warm_start_continues_from_current_parameters(chain_data):
     np.testing.assert_allclose(half.history_, full.history_[4:], rtol=1e-10)
 
 
+def test_fit_leaves_hand_set_arrays_untouched(chain_data):
+    means, X, lengths, _ = chain_data
+    startprob, transmat = np.full(3, 1 / 3), np.full((3, 3), 1 / 3)
+    start_means, covars = means + 1.0, np.ones((3, 2))
+    model = GaussianHMM(3, max_iter=3, tol=None, warm_start=True)
+    model.startprob_, model.transmat_, model.means_, model.covars_ = (
+        startprob, transmat, start_means, covars)
+    model.fit(X, lengths)
+    np.testing.assert_array_equal(startprob, 1 / 3)
+    np.testing.assert_array_equal(transmat, 1 / 3)
+    np.testing.assert_array_equal(start_means, means + 1.0)
+    np.testing.assert_array_equal(covars, 1.0)
+    assert not np.allclose(model.means_, start_means)
+
+
 def test_from_mask_and_named_topologies_describe_their_chains():
     symmetric = make_topology("symmetric", 3)
     np.testing.assert_array_equal(symmetric.emission_of, [0, 1, 2, 1, 0])

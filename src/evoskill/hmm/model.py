@@ -265,9 +265,10 @@ class GaussianHMM(BaseEstimator):
         else:
             raise ValueError("weights_ must be set for a mixture model (n_mix > 1)")
         C = N * M
-        return em.Params(startprob[None], transmat[None], weights[None],
+        # Copies: fitting updates Params in place and must not touch the caller's arrays.
+        return em.Params(startprob[None].copy(), transmat[None].copy(), weights[None].copy(),
                          (means.reshape(C, D) - origin)[None],
-                         covars.reshape((C,) + covars.shape[len(mixture_axes):])[None])
+                         covars.reshape((1, C) + covars.shape[len(mixture_axes):]).copy())
 
     def _set_params(self, params, topology, origin, n_features):
         N, M = self.n_states, self.n_mix
