@@ -170,14 +170,16 @@ def _recurse(after, before, log_b0, b, startprob, matrices, n_chains):
     rescaled = [t for t in range(1, Tp) if t % RESCALE_EVERY == 0 or t == Tp - 1]
     factors = np.empty((len(rescaled), K, S, n_chains))
     chain_of = np.repeat(np.eye(n_chains), H, axis=0)  # (width, n_chains) indicator
+    product = np.matmul
     if K == 1:  # plain 2-D products are cheaper than stacked ones
         after, before, b, matrices, factors = after[:, 0], before[:, 0], b[:, 0], matrices[0], \
             factors[:, 0]
+        product = np.dot
     position = 0
     next_rescale = rescaled[0] if rescaled else Tp
     for t in range(1, Tp):
         current = after[t]
-        np.matmul(after[t - 1], matrices, out=before[t])
+        product(after[t - 1], matrices, out=before[t])
         np.multiply(before[t], b[t], out=current)
         if t == next_rescale:
             factor = factors[position]
