@@ -206,6 +206,17 @@ def test_starved_state_is_reseeded_not_nan():
     assert np.abs(model.means_).max() < 10  # the state seeded far away was moved to the data
 
 
+def test_full_covariance_floor_keeps_a_constant_feature_finite(chain_data):
+    _, X, lengths, _ = chain_data
+    with_constant = np.hstack([X, np.full((X.shape[0], 1), 3.0)])
+    model = GaussianHMM(3, covariance="full", min_covar=1e-3, max_iter=10, tol=None,
+                        random_state=0).fit(with_constant, lengths)
+    lowest = np.linalg.eigvalsh(model.covars_).min(axis=1)
+    np.testing.assert_allclose(lowest, 1e-3, rtol=1e-6)
+    assert np.all(np.isfinite(model.history_))
+    assert np.diff(model.history_).min() > -1e-8 * abs(model.history_[-1])
+
+
 def test_sequences_of_different_lengths_and_single_samples(chain_data):
     _, X, lengths, _ = chain_data
     with_single = np.concatenate([X, X[:1]])

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from evoskill.hmm import GaussianHMM, kernels
 
@@ -12,7 +14,7 @@ def lanes(seed, K=2, S=3, T=40, H=4):
     log_b -= log_b.max(axis=-1, keepdims=True)
     startprob = rng.dirichlet(np.ones(H), size=K)
     transmat = rng.dirichlet(np.ones(H), size=(K, H))
-    lengths = rng.integers(2, T + 1, size=S)
+    lengths = rng.integers(min(2, T), T + 1, size=S)
     lengths[0] = T
     for s, length in enumerate(lengths):
         log_b[length:, :, s] = 0.0  # padding convention
@@ -106,3 +108,19 @@ def test_viterbi_respects_lengths_and_beats_every_other_path():
         value = (np.log(startprob[0, path[0]]) + log_b[np.arange(n), 0, s, path].sum()
                  + np.log(transmat[0][path[:-1], path[1:]]).sum())
         assert value == pytest.approx(best, rel=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), K=st.integers(1, 3), S=st.integers(1, 4),
+       T=st.integers(1, 25), H=st.integers(1, 5), sparse=st.booleans())
+def test_scaled_recursion_equals_log_space_property(seed, K, S, T, H, sparse):
+    log_b, startprob, transmat, lengths, valid_pair = lanes(seed, K=K, S=S, T=T, H=H)
+    if sparse:  # a left-right structure with zeros
+        transmat = transmat * (np.triu(np.ones((H, H))) - np.triu(np.ones((H, H)), 2))
+        transmat /= transmat.sum(axis=-1, keepdims=True)
+        startprob = np.broadcast_to(np.eye(H)[0], (K, H)).copy()
+    post = kernels.forward_backward(log_b, startprob, transmat, valid_pair)
+    loglik, gamma, xi = exact(log_b, startprob, transmat, lengths, valid_pair)
+    np.testing.assert_allclose(post.loglik, loglik, rtol=1e-10)
+    np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-9, atol=1e-10)
+    assert np.all(post.xi_sum[transmat == 0] == 0)
