@@ -38,19 +38,25 @@ def read_table(
         raise DatasetError(f"{shown_as}: the recording is empty (a header but no data rows)")
     labels = None
     if label_column in frame.columns:
-        labels = _labels(frame.pop(label_column), shown_as, label_column)
-    columns = tuple(map(str, frame.columns))
+        labels = _labels(frame[label_column], shown_as, label_column)
+        if labels.dtype.kind != "i":  # text labels cannot join the float conversion
+            frame = frame.drop(columns=label_column)
     values = _numeric(frame, shown_as)
-    if nan_policy == "interpolate":
-        values = _interpolate_gaps(values, columns, shown_as)
-    else:
-        _reject_non_finite(values, columns, shown_as)
+    columns = tuple(map(str, frame.columns))
     time = None
     if time_column in columns:
-        index = columns.index(time_column)
-        time = values[:, index].copy()
-        values = np.delete(values, index, axis=1)
-        columns = columns[:index] + columns[index + 1 :]
+        time = values[:, columns.index(time_column)].copy()
+    kept = [i for i, c in enumerate(columns) if c not in (label_column, time_column)]
+    values, columns = values[:, kept], tuple(columns[i] for i in kept)
+    if nan_policy == "interpolate":
+        values = _interpolate_gaps(values, columns, shown_as)
+        if time is not None:
+            time = _interpolate_gaps(time[:, None], (time_column,), shown_as)[:, 0]
+    else:
+        _reject_non_finite(values, columns, shown_as)
+        if time is not None:
+            _reject_non_finite(time[:, None], (time_column,), shown_as)
+    if time is not None:
         steps = np.diff(time)
         if np.any(steps <= 0):
             row = int(np.argmax(steps <= 0)) + 1
