@@ -1,0 +1,81 @@
+"""Input validation shared by the QS functions: one clear ValueError at the boundary."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def check_states(states, name="states") -> np.ndarray:
+    """A non-empty 1-D array of non-negative integer state labels (as ``intp``)."""
+    states = np.asarray(states)
+    if states.ndim != 1 or states.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array, got shape {states.shape}")
+    if states.dtype.kind not in "iu":
+        raise ValueError(f"{name} must hold integer state labels, got dtype {states.dtype}")
+    if states.min() < 0:
+        raise ValueError(f"{name} must hold non-negative state labels, got {states.min()}")
+    return states.astype(np.intp, copy=False)
+
+
+def check_lengths(lengths, n_samples: int) -> np.ndarray:
+    """Samples per sequence; None means one sequence of all ``n_samples``."""
+    if lengths is None:
+        return np.array([n_samples], dtype=np.intp)
+    lengths = np.asarray(lengths)
+    if lengths.ndim != 1 or lengths.size == 0 or lengths.dtype.kind not in "iu":
+        raise ValueError("lengths must be a non-empty 1-D sequence of integers")
+    if lengths.min() < 1:
+        raise ValueError(f"every length must be at least 1, got {lengths.min()}")
+    if lengths.sum() != n_samples:
+        raise ValueError(f"lengths sum to {lengths.sum()} but there are {n_samples} samples")
+    return lengths.astype(np.intp, copy=False)
+
+
+def check_n_states(n_states) -> int:
+    if not isinstance(n_states, numbers.Integral) or isinstance(n_states, bool) or n_states < 1:
+        raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
+    return int(n_states)
+
+
+def check_sequences(sequences, n_states=None) -> list[np.ndarray]:
+    """A non-empty list of per-sequence state arrays, labels below ``n_states`` if given."""
+    if isinstance(sequences, np.ndarray) and sequences.ndim == 1 and sequences.dtype != object:
+        raise ValueError("sequences must be a list of per-sequence state arrays, "
+                         "not one array (wrap it in a list, or split it by lengths)")
+    sequences = [check_states(s, f"sequence {i}") for i, s in enumerate(sequences)]
+    if not sequences:
+        raise ValueError("sequences must hold at least one sequence")
+    if n_states is not None:
+        n_states = check_n_states(n_states)
+        largest = max(int(s.max()) for s in sequences)
+        if largest >= n_states:
+            raise ValueError(f"state label {largest} is out of range for n_states={n_states}")
+    return sequences
+
+
+def check_min_dwell(min_dwell) -> int:
+    if not isinstance(min_dwell, numbers.Integral) or isinstance(min_dwell, bool) or min_dwell < 1:
+        raise ValueError(f"min_dwell must be an integer >= 1, got {min_dwell!r}")
+    return int(min_dwell)
+
+
+def check_scores(scores, name) -> np.ndarray:
+    """A finite (n_samples, n_states) float array with at least one row and column."""
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or 0 in scores.shape:
+        raise ValueError(f"{name} must be a non-empty 2-D array (n_samples, n_states), "
+                         f"got shape {scores.shape}")
+    if not np.isfinite(scores).all():
+        raise ValueError(f"{name} must be finite")
+    return scores
+
+
+def check_level_margin(level, margin) -> tuple[float, float]:
+    level, margin = float(level), float(margin)
+    if not 0.0 <= level <= 1.0:
+        raise ValueError(f"level must lie in [0, 1], got {level}")
+    if not margin >= 0.0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    return level, margin
