@@ -18,19 +18,27 @@ JITTERY = np.array([0, 0, 0, 0, 1, 0, 1, 1, 1, 1, 2, 2, 2, 2])
 
 def test_clean_chain_is_perfectly_sparse():
     # One transition into a 4-sample run (not sporadic), the other into the final run;
-    # D = 2 pairs = D_min = S - 1.
+    # D = 2 pairs <= D_free = 2 (S - 1).
     assert qs.transition_sparsity([CLEAN], 3, min_dwell=3) == 1.0
 
 
 def test_jittery_sequence_scores_clearly_below_the_clean_one():
     # Runs 0(4) 1(1) 0(1) 1(4) 2(4): 4 transitions, the ones into 1(1) and 0(1) are sporadic
-    # -> 1 - 2/4 = 0.5.  Pairs 0>1, 1>0, 1>2: D = 3, S = 3, D_min = 2, D_max = 6 -> 0.75.
-    assert qs.transition_sparsity([JITTERY], 3, min_dwell=3) == pytest.approx(0.375)
+    # -> 1 - 2/4 = 0.5.  Pairs 0>1, 1>0, 1>2: D = 3 <= D_free = 4 -> chain-likeness 1.
+    assert qs.transition_sparsity([JITTERY], 3, min_dwell=3) == pytest.approx(0.5)
 
 
-def test_thesis_palindrome_uses_each_chain_edge_both_ways():
-    # No short runs; D = 10 (5 edges, both directions), S = 6: 1 - (10 - 5) / (30 - 5) = 0.8.
-    assert qs.transition_sparsity([THESIS], 6, min_dwell=3) == pytest.approx(0.8)
+def test_thesis_palindrome_uses_each_chain_edge_both_ways_at_no_cost():
+    # No short runs; D = 10 (5 edges, both directions) = D_free = 2 (6 - 1).
+    assert qs.transition_sparsity([THESIS], 6, min_dwell=3) == 1.0
+
+
+def test_pairs_beyond_a_two_way_chain_cost_chain_likeness():
+    # S = 3, all six pairs: D = 6 = D_max -> 0.  S = 4 with 7 pairs: 1 - (7 - 6) / (12 - 6).
+    every_pair = np.repeat([0, 1, 2, 0, 2, 1, 0], 3)
+    assert qs.transition_sparsity([every_pair], 3, min_dwell=3) == 0.0
+    seven = np.repeat([0, 1, 2, 3, 0, 2, 0, 1, 3], 3)
+    assert qs.transition_sparsity([seven], 4, min_dwell=3) == pytest.approx(1 - 1 / 6)
 
 
 def test_short_final_run_is_not_sporadic():
@@ -41,18 +49,18 @@ def test_short_final_run_is_not_sporadic():
 
 def test_sparsity_pools_transitions_and_pairs_over_sequences():
     # Sequence 1 runs 0(3) 1(1) 0(3) 2(3): 3 transitions, 1 sporadic; sequence 2 runs 0(3) 2(3):
-    # 1 transition -> 1 - 1/4.  Pairs 0>1, 1>0, 0>2: D = 3, S = 3 -> 1 - 1/4.
+    # 1 transition -> 1 - 1/4.  Pairs 0>1, 1>0, 0>2: D = 3 <= D_free = 4.
     sequences = [[0, 0, 0, 1, 0, 0, 0, 2, 2, 2], [0, 0, 0, 2, 2, 2]]
-    assert qs.transition_sparsity(sequences, 3, min_dwell=2) == pytest.approx(0.75 * 0.75)
+    assert qs.transition_sparsity(sequences, 3, min_dwell=2) == pytest.approx(0.75)
 
 
-def test_two_state_return_trip_uses_every_possible_pair():
-    # S = 2: D_min = 1, D_max = 2, and 0 > 1 > 0 has D = 2 -> chain-likeness 0.
-    assert qs.transition_sparsity([[0, 0, 0, 1, 1, 1, 0, 0, 0]], 2, min_dwell=2) == 0.0
+def test_two_state_return_trip_is_a_two_way_chain():
+    # S = 2: 0 > 1 > 0 has D = 2 = D_free = D_max.
+    assert qs.transition_sparsity([[0, 0, 0, 1, 1, 1, 0, 0, 0]], 2, min_dwell=2) == 1.0
 
 
 def test_fewer_pairs_than_a_chain_clip_to_one():
-    # S = 3 over both sequences but only the pair 1 > 2: D = 1 < D_min = 2.
+    # S = 3 over both sequences but only the pair 1 > 2: D = 1 < D_free = 4.
     assert qs.transition_sparsity([[0, 0], [1, 2]], 3, min_dwell=1) == 1.0
 
 

@@ -34,10 +34,11 @@ def transition_sparsity(sequences, n_states, min_dwell) -> float:
 
     ``f_sporadic`` = (transitions entering a run shorter than ``min_dwell`` samples, not
     counting the final run of each sequence, which the recording may cut short) / (all
-    transitions).  ``c = clip(1 - (D - D_min) / (D_max - D_min), 0, 1)`` is chain-likeness:
+    transitions).  ``c = clip(1 - (D - D_free) / (D_max - D_free), 0, 1)`` is chain-likeness:
     ``D`` distinct ordered pairs ``i -> j`` (``i != j``) over all sequences, ``S`` distinct
-    states visited, ``D_min = S - 1`` (a chain), ``D_max = S (S - 1)`` (every pair);
-    ``c = 1`` if ``D_max == D_min``.  Counted on the unfiltered sequences.  No transitions at
+    states visited, ``D_free = 2 (S - 1)`` (a chain walked both ways, as a reach and its
+    mirrored withdraw do; a cycle needs only ``S``), ``D_max = S (S - 1)`` (every pair);
+    ``c = 1`` if ``D <= D_free``.  Counted on the unfiltered sequences.  No transitions at
     all gives 1.
     """
     sequences = check_sequences(sequences, n_states)
@@ -51,8 +52,8 @@ def transition_sparsity(sequences, n_states, min_dwell) -> float:
     pair_codes = values[:-1][entered[1:]] * (values.max() + 1) + values[1:][entered[1:]]
     D = np.unique(pair_codes).size
     S = np.unique(values).size
-    D_min, D_max = S - 1, S * (S - 1)
-    chain = 1.0 if D_max == D_min else float(np.clip(1 - (D - D_min) / (D_max - D_min), 0, 1))
+    D_free, D_max = 2 * (S - 1), S * (S - 1)
+    chain = 1.0 if D <= D_free else 1.0 - (D - D_free) / (D_max - D_free)
     return float((1.0 - sporadic) * chain)
 
 
