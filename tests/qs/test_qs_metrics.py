@@ -235,8 +235,8 @@ def test_qs_metrics_holds_every_metric_and_combines():
     assert values["determinacy"] == pytest.approx(1 - 7 / 26)
     assert values["likelihood"] == pytest.approx(0.5)
     assert values["occupancy"] == pytest.approx(3 / 4)
-    # Runs 0(4) 1(4) 2(4) and 0(4) 1(1) 0(1) 1(4) 2(4): 6 transitions, 2 sporadic; D = 3.
-    assert values["transition_sparsity"] == pytest.approx((1 - 2 / 6) * 0.75)
+    # Runs 0(4) 1(4) 2(4) and 0(4) 1(1) 0(1) 1(4) 2(4): 6 transitions, 2 sporadic; D = 3 <= D_free = 4.
+    assert values["transition_sparsity"] == pytest.approx(1 - 2 / 6)
     assert values["consistency"] == 1.0  # both filter to 0,1,2
     assert qs.combine(values, {"likelihood": 1, "determinacy": 1}) == pytest.approx(
         math.sqrt(0.5 * (1 - 7 / 26)))
