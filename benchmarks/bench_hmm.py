@@ -114,6 +114,15 @@ def main():
               f"evoskill {t_ours:6.3f} s  speed-up {t_ref / t_ours:5.1f}x  | peak memory "
               f"hmmlearn {mem_ref:5.1f} MiB  evoskill {mem_ours:5.1f} MiB  | final "
               f"log-likelihood rel. diff {gap:.1e}")
+    # What a user runs: each library's own initialisation (hmmlearn: k-means with 10 inits;
+    # evoskill: k-means++ seeding) followed by the same 30 iterations.
+    reference = timed(lambda: hmm.GaussianHMM(
+        N_STATES, covariance_type="diag", n_iter=N_ITER, tol=-np.inf, implementation="scaling",
+        random_state=0).fit(X, lengths), args.repeat)[0]
+    ours = timed(lambda: GaussianHMM(N_STATES, max_iter=N_ITER, tol=None, random_state=0).fit(
+        X, lengths), args.repeat)[0]
+    print(f" diag, initialisation included: hmmlearn {reference:7.3f} s  evoskill "
+          f"{ours:6.3f} s  speed-up {reference / ours:5.1f}x")
     for covariance in ("diag", "full"):
         times = {}
         for n_restarts in (1, 10):

@@ -39,9 +39,12 @@ class Expectations:
     best_state_log_density: np.ndarray  # (K, rows): best state's log density, 0 on padding
 
 
-def hidden_log_density(params, grid, topology, kind):
+def hidden_log_density(params, grid, topology, kind, workspace):
     """Log emission density of every hidden position (K, rows, H) and responsibilities."""
-    log_components = emissions.log_density(grid, params.means, params.covars, kind)
+    K, C = params.means.shape[:2]
+    log_components = emissions.log_density(
+        grid, params.means, params.covars, kind,
+        out=workspace.array("log_density", (K, grid.X.shape[0], C)))
     log_states, responsibility = emissions.mixture_log_prob(log_components,
                                                            kernels.safe_log(params.weights))
     if topology.tied:
@@ -49,13 +52,13 @@ def hidden_log_density(params, grid, topology, kind):
     return log_states, responsibility
 
 
-def shifted_emissions(params, grid, topology, kind):
+def shifted_emissions(params, grid, topology, kind, workspace):
     """Time-major emissions shifted by their per-sample maximum (see kernels).
 
     Returns log_b (padded, K, S, H), the shifts (K, rows) with zeros on padding, and the
     responsibilities within mixture states.
     """
-    log_hidden, responsibility = hidden_log_density(params, grid, topology, kind)
+    log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
     shift = kernels.last_axis_max(log_hidden)
     log_hidden -= shift[..., None]
     if grid.has_padding:
@@ -66,15 +69,20 @@ def shifted_emissions(params, grid, topology, kind):
 
 def loglikelihood(params, grid, topology, kind):
     """Log-likelihood (K, S) of every sequence under every parameter set."""
-    log_b, shift, _ = shifted_emissions(params, grid, topology, kind)
+    log_b, shift, _ = shifted_emissions(params, grid, topology, kind, kernels.Workspace())
     loglik = kernels.loglikelihood(log_b, params.startprob, params.transmat)
     return loglik + grid.sum_per_sequence(shift)
 
 
-def expectations(params, grid, topology, kind) -> Expectations:
-    """E-step: posteriors summed into the statistics the M-step needs."""
-    log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind)
-    post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.valid_pair)
+def expectations(params, grid, topology, kind, workspace=None) -> Expectations:
+    """E-step: posteriors summed into the statistics the M-step needs.
+
+    With a workspace, the posteriors live in it until the next call.
+    """
+    workspace = kernels.Workspace() if workspace is None else workspace
+    log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind, workspace)
+    post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.valid_pair,
+                                    workspace)
     gamma = grid.from_time_major(post.gamma)
     if grid.has_padding:
         gamma[:, ~grid.valid] = 0.0
@@ -119,7 +127,5 @@ def _reseed(params, starved, grid, best_state_log_density, reseed_covars):
         params.means[k, components] = grid.X[worst]
         params.covars[k, components] = reseed_covars
         if M > 1:
-            weights = params.weights[k].reshape(-1)
-            weights[components] = 1.0 / M
-            params.weights[k] = weights.reshape(N, M) / weights.reshape(N, M).sum(-1,
-                                                                                  keepdims=True)
+            params.weights[k].reshape(-1)[components] = 1.0 / M
+            params.weights[k] /= params.weights[k].sum(axis=-1, keepdims=True)

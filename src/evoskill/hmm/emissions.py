@@ -24,14 +24,17 @@ COVARIANCE_TYPES = ("diag", "full", "spherical")
 LOG_2PI = np.log(2.0 * np.pi)
 
 
-def log_density(grid, means, covars, kind):
+def log_density(grid, means, covars, kind, out=None):
     """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C).
 
-    Padding rows get 0 for diagonal and spherical models (their design row is 0).
+    Padding rows get 0 for diagonal and spherical models (their design row is 0).  ``out``
+    is an optional (K, rows, C) array to fill.
     """
     K, C, D = means.shape
+    if out is None:
+        out = np.empty((K, grid.X.shape[0], C))
     if kind == "full":
-        return _log_density_full(grid.X, means, covars)
+        return _log_density_full(grid.X, means, covars, out)
     variances = covars if kind == "diag" else np.repeat(covars[..., None], D, axis=-1)
     precision = 1.0 / variances
     constant = (D * LOG_2PI + np.log(variances).sum(axis=-1)
@@ -39,13 +42,12 @@ def log_density(grid, means, covars, kind):
     # -0.5 (x - mu)^T Sigma^-1 (x - mu) + const is linear in [x, x^2, 1]: one product.
     coefficients = -0.5 * np.concatenate(
         [-2.0 * means * precision, precision, constant[..., None]], axis=-1)
-    return np.matmul(grid.design, coefficients.transpose(0, 2, 1))
+    return np.matmul(grid.design, coefficients.transpose(0, 2, 1), out=out)
 
 
-def _log_density_full(X, means, covars):
+def _log_density_full(X, means, covars, out):
     K, C, D = means.shape
     cholesky = np.linalg.cholesky(covars)
-    out = np.empty((K, X.shape[0], C))
     identity = np.eye(D)
     for k in range(K):
         for c in range(C):
@@ -55,7 +57,9 @@ def _log_density_full(X, means, covars):
             projected -= means[k, c] @ whiten
             out[k, :, c] = np.einsum("nd,nd->n", projected, projected)
     log_det = 2.0 * np.log(np.diagonal(cholesky, axis1=-2, axis2=-1)).sum(axis=-1)
-    return -0.5 * (D * LOG_2PI + log_det[:, None, :] + out)
+    out += D * LOG_2PI + log_det[:, None, :]
+    out *= -0.5
+    return out
 
 
 def mixture_log_prob(log_components, log_weights):

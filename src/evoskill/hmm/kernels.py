@@ -52,6 +52,23 @@ def safe_log(p):
     return out
 
 
+class Workspace:
+    """Arrays kept between calls of the same shapes.
+
+    Fresh large arrays come from the operating system as untouched pages, and filling them
+    costs as much as the arithmetic done in them; an EM loop reuses one workspace.
+    """
+
+    def __init__(self):
+        self._arrays = {}
+
+    def array(self, name, shape):
+        array = self._arrays.get(name)
+        if array is None or array.shape != shape:
+            array = self._arrays[name] = np.empty(shape)
+        return array
+
+
 @dataclass
 class Posteriors:
     """Result of a forward-backward pass; ``loglik`` excludes the emission shifts."""
@@ -73,7 +90,7 @@ def loglikelihood(log_b, startprob, transmat):
     return loglik
 
 
-def forward_backward(log_b, startprob, transmat, valid_pair):
+def forward_backward(log_b, startprob, transmat, valid_pair, workspace=None):
     """Posteriors of every lane.
 
     Parameters
@@ -82,27 +99,35 @@ def forward_backward(log_b, startprob, transmat, valid_pair):
     startprob : (K, H)
     transmat : (K, H, H)
     valid_pair : (Tp - 1, S) bool, True where steps t and t+1 both lie inside the sequence
+    workspace : Workspace, optional; the returned gamma lives in it until the next call
     """
+    space = Workspace() if workspace is None else workspace
     Tp, K, S, H = log_b.shape
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
     # forwards alpha_t = (alpha_{t-1} A) * b_t; backwards beta_t = u_{t+1} A^T and
     # u_t = beta_t * b_t, in reversed time.
-    paired = np.concatenate([log_b, log_b[::-1]], axis=-1)
-    np.exp(paired, out=paired)
+    paired = space.array("paired", (Tp, K, S, 2 * H))
+    np.exp(log_b, out=paired[..., :H])
+    paired[..., H:] = paired[::-1, ..., :H]
     both = np.zeros((K, 2 * H, 2 * H))
     both[:, :H, :H] = transmat
     both[:, H:, H:] = transmat.transpose(0, 2, 1)
-    after, before = np.empty_like(paired), np.empty_like(paired)
+    after, before = space.array("after", paired.shape), space.array("before", paired.shape)
     loglik, failed = _recurse(after, before, log_b[0], paired, startprob, both, n_chains=2)
     alpha, ahead, beta = after[..., :H], after[::-1, ..., H:], before[::-1, ..., H:]
-    gamma = alpha * beta
+    gamma = np.multiply(alpha, beta, out=space.array("gamma", log_b.shape))
     norm = last_axis_sum(gamma)
     failed |= (norm < UNDERFLOW).any(axis=0)
     gamma /= np.maximum(norm, TINY)[..., None]
     # xi_t(i, j) = alpha_t(i) a_ij u_{t+1}(j) / sum_i alpha_t(i) beta_t(i)  (Rabiner eq. 37)
     weight = np.where(valid_pair[:, None, :] & ~failed, 1.0 / np.maximum(norm[:-1], TINY), 0.0)
-    weighted = _sets_first(alpha[:-1] * weight[..., None])
-    xi_sum = transmat * np.matmul(weighted.transpose(0, 2, 1), _sets_first(ahead[1:]))
+    weighted = np.multiply(alpha[:-1], weight[..., None],
+                           out=space.array("weighted", (Tp - 1, K, S, H)))
+    following = space.array("following", (Tp - 1, K, S, H))
+    following[...] = ahead[1:]
+    counts = np.stack([weighted[:, k].reshape(-1, H).T @ following[:, k].reshape(-1, H)
+                       for k in range(K)])
+    xi_sum = transmat * counts
     if failed.any():
         k, s = np.nonzero(failed)
         loglik[k, s], lane_gamma, lane_xi = _log_forward_backward(
@@ -177,10 +202,15 @@ def _recurse(after, before, log_b0, b, startprob, matrices, n_chains):
         product = np.dot
     position = 0
     next_rescale = rescaled[0] if rescaled else Tp
+    multiply = np.multiply
+    # Per-step views made once: indexing inside the loop costs as much as the arithmetic.
+    after_steps, before_steps, b_steps = list(after), list(before), list(b)
+    previous = after_steps[0]
     for t in range(1, Tp):
-        current = after[t]
-        product(after[t - 1], matrices, out=before[t])
-        np.multiply(before[t], b[t], out=current)
+        current, predicted = after_steps[t], before_steps[t]
+        product(previous, matrices, out=predicted)
+        multiply(predicted, b_steps[t], out=current)
+        previous = current
         if t == next_rescale:
             factor = factors[position]
             np.matmul(current, chain_of, out=factor)
@@ -194,12 +224,6 @@ def _recurse(after, before, log_b0, b, startprob, matrices, n_chains):
         failed |= (factors < UNDERFLOW).any(axis=(0, 3))
         loglik += np.log(factors[..., 0]).sum(axis=0)
     return loglik, failed
-
-
-def _sets_first(values):
-    """(T, K, S, H) -> contiguous (K, T * S, H)."""
-    T, K, S, H = values.shape
-    return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, T * S, H)
 
 
 def _normalise_log(log_values):

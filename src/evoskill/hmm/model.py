@@ -61,9 +61,9 @@ class GaussianHMM(BaseEstimator):
         with the highest final log-likelihood is kept.  With ``init_means`` the first restart
         starts from them.
     screen_iter : int or None
-        Short-run screening of restarts (Biernacki, Celeux & Govaert 2003): after this many
-        iterations only the ``screen_keep`` restarts with the highest log-likelihood go on.
-        None runs every restart to the end.
+        Short-run screening of restarts ("em-EM", Biernacki, Celeux & Govaert 2003): after
+        this many iterations only the ``screen_keep`` restarts with the highest log-likelihood
+        go on.  None runs every restart to the end.
     screen_keep : int
     init : {"k-means++", "random"}
         How restarts without given means seed the emission means (k-means++ seeding or
@@ -92,7 +92,7 @@ class GaussianHMM(BaseEstimator):
 
     def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
                  max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, screen_iter=5,
-                 screen_keep=2, init="k-means++", random_state=None, warm_start=False):
+                 screen_keep=1, init="k-means++", random_state=None, warm_start=False):
         self.n_states = n_states
         self.covariance = covariance
         self.n_mix = n_mix
@@ -149,9 +149,10 @@ class GaussianHMM(BaseEstimator):
         n_sets = params.startprob.shape[0]
         history = [[] for _ in range(n_sets)]
         active = np.arange(n_sets)
+        workspace = kernels.Workspace()
         for iteration in range(1, self.max_iter + 1):
             current = params.take(active)
-            stats = em.expectations(current, grid, topology, self.covariance)
+            stats = em.expectations(current, grid, topology, self.covariance, workspace)
             params.put(active, em.maximisation(current, stats, grid, self.covariance,
                                                self.min_covar, base_covars))
             still = np.ones(active.size, dtype=bool)
@@ -200,7 +201,8 @@ class GaussianHMM(BaseEstimator):
         differ only for tied topologies such as ``symmetric``).
         """
         grid, params, topology = self._inference_inputs(X, lengths)
-        log_b, shift, _ = em.shifted_emissions(params, grid, topology, self.covariance)
+        log_b, shift, _ = em.shifted_emissions(params, grid, topology, self.covariance,
+                                               kernels.Workspace())
         log_prob, paths = kernels.viterbi(log_b[:, 0], params.startprob[0], params.transmat[0],
                                           grid.lengths)
         path = paths.reshape(-1)[grid.rows]
