@@ -70,10 +70,14 @@ def make_grid(X, lengths) -> Grid:
     rows = time * S + sequence
     valid = np.zeros(padded * S, dtype=bool)
     valid[rows] = True
-    grid_X = np.zeros((padded * S, X.shape[1]))
+    D = X.shape[1]
+    grid_X = np.zeros((padded * S, D))
     grid_X[rows] = X
     valid_pair = np.arange(padded - 1)[:, None] < (lengths[None, :] - 1)
-    design = np.hstack([grid_X, grid_X ** 2, valid[:, None].astype(float)])
+    design = np.empty((padded * S, 2 * D + 1))
+    design[:, :D] = grid_X
+    np.square(grid_X, out=design[:, D:2 * D])
+    design[:, 2 * D] = valid
     return Grid(lengths, rows, valid, valid_pair, grid_X, design)
 
 
