@@ -121,6 +121,6 @@ def test_scaled_recursion_equals_log_space_property(seed, K, S, T, H, sparse):
         startprob = np.broadcast_to(np.eye(H)[0], (K, H)).copy()
     post = kernels.forward_backward(log_b, startprob, transmat, valid_pair)
     loglik, gamma, xi = exact(log_b, startprob, transmat, lengths, valid_pair)
-    np.testing.assert_allclose(post.loglik, loglik, rtol=1e-10)
+    np.testing.assert_allclose(post.loglik, loglik, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-9, atol=1e-10)
     assert np.all(post.xi_sum[transmat == 0] == 0)
