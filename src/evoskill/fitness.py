@@ -1,0 +1,232 @@
+"""One search candidate -> one score: groups -> preprocessing -> RCA -> HMM -> QS -> metrics.
+
+``evaluate`` is pure: its random seed is derived from the run seed and the candidate itself,
+so scheduling, caching and resuming cannot change a result. Every failure inside (numerical or
+degenerate) comes back as a failed :class:`Score` with its reason, never as an exception.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from evoskill import qs
+from evoskill.cluster import RCA
+from evoskill.data import Dataset
+from evoskill.hmm import GaussianHMM
+from evoskill.preprocess import Features, Preprocessor
+
+# Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine).
+DEFAULT_WEIGHTS = {
+    "transition_sparsity": 1.0,
+    "symmetry": 1.0,
+    "determinacy": 1.0,
+    "likelihood": 1.0,
+    "consistency": 1.0,
+    "recording_independence": 1.0,
+    "occupancy": 1.0,
+}
+AUTO = "auto"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """What the search evolves: a group subset, the state count (or "auto") and the topology."""
+
+    groups: tuple[str, ...]
+    n_states: int | str = AUTO
+    topology: str = "ergodic"
+    drop_threshold: float = 2.0
+    drop_mode: str = "harsh"
+
+    def key(self) -> str:
+        """Canonical text of the candidate: cache key, seed material, CSV column."""
+        return (
+            f"{'+'.join(self.groups)}|states={self.n_states}|topology={self.topology}"
+            f"|drop={self.drop_threshold:g}/{self.drop_mode}"
+        )
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything besides the candidate that decides a score (from the search file)."""
+
+    seed: int = 0
+    preprocess: dict = field(default_factory=dict)  # overrides of the dataset's [preprocess]
+    rca: dict = field(default_factory=lambda: {"max_clusters": 25, "max_samples": 3000})
+    hmm: dict = field(default_factory=lambda: {"covariance": "diag", "max_iter": 50, "tol": 1e-3})
+    level: float = 0.5  # QS indeterminacy: posterior below level ...
+    margin: float = 0.1  # ... or within margin of the runner-up
+    min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
+    max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
+    folds: int = 2  # held-out likelihood: recordings split round-robin into folds
+    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+
+
+@dataclass(frozen=True)
+class Score:
+    candidate: Candidate
+    fitness: float
+    metrics: dict[str, float]
+    n_states: int | None  # states of the fitted HMM
+    n_clusters: int | None  # clusters RCA found
+    seconds: float
+    failure: str | None = None  # why the candidate failed; None if it was scored
+
+    @property
+    def ok(self) -> bool:
+        return self.failure is None
+
+
+def candidate_seed(run_seed: int, candidate: Candidate) -> int:
+    """A 32-bit seed from the run seed and the candidate's key: the same in every process."""
+    digest = hashlib.blake2b(f"{run_seed}|{candidate.key()}".encode(), digest_size=4).digest()
+    return int.from_bytes(digest, "little")
+
+
+def evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
+    """Score ``candidate`` on ``dataset``; a failure is a Score with ``failure`` set."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # convergence chatter; failures are caught below
+            with np.errstate(all="ignore"):
+                score = _evaluate(candidate, dataset, settings)
+    except Exception as error:  # a worker must never raise: the reason is the result
+        score = _failed(candidate, f"{type(error).__name__}: {error}")
+    if score.ok and not np.isfinite(score.fitness):
+        score = replace(score, fitness=0.0, failure="fitness is not finite")
+    return replace(score, seconds=time.perf_counter() - start)
+
+
+def _failed(candidate: Candidate, reason: str, **known) -> Score:
+    return Score(candidate, 0.0, {}, known.get("n_states"), known.get("n_clusters"), 0.0, reason)
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """The fitted pieces behind a score: what the automaton export and the landscape reuse."""
+
+    features: Features
+    rca: RCA
+    model: GaussianHMM
+    states: np.ndarray  # Viterbi emission states, concatenated like features.X
+    indeterminate: np.ndarray  # samples whose posterior is indeterminate
+
+
+class Degenerate(Exception):
+    """The candidate yields no usable segmentation (the message says why)."""
+
+
+def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segmentation:
+    """Preprocess, cluster with RCA, fit the HMM from RCA's prototypes, decode."""
+    seed = candidate_seed(settings.seed, candidate)
+    pipeline = Preprocessor.for_groups(dataset, candidate.groups, **settings.preprocess)
+    features = pipeline.fit_transform(dataset.recordings)
+    if not np.any(features.X.std(axis=0) > 0):
+        raise Degenerate("the features are constant")
+    rca = RCA(
+        drop_threshold=candidate.drop_threshold,
+        drop_mode=candidate.drop_mode,
+        random_state=seed,
+        **settings.rca,
+    ).fit(features.X)
+    n_states = rca.n_clusters_ if candidate.n_states == AUTO else int(candidate.n_states)
+    n_states = min(int(n_states), settings.max_states)
+    if n_states < 2:
+        raise Degenerate("one state")
+    model = _hmm(n_states, candidate.topology, seed, settings)
+    model.fit(features.X, features.lengths, init_means=rca.centers_)
+    path = model.predict(features.X, features.lengths)
+    gamma = model.predict_proba(features.X, features.lengths)
+    states, indeterminate = qs.harden_posteriors(gamma, path, settings.level, settings.margin)
+    return Segmentation(features, rca, model, states, indeterminate)
+
+
+def _hmm(n_states: int, topology: str, seed: int, settings: Settings) -> GaussianHMM:
+    return GaussianHMM(n_states, topology=topology, random_state=seed, **settings.hmm)
+
+
+def _evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
+    try:
+        seg = segment(candidate, dataset, settings)
+    except Degenerate as reason:
+        return _failed(candidate, f"degenerate: {reason}")
+    n_states, n_clusters = seg.model.n_states, int(seg.rca.n_clusters_)
+    lengths = seg.features.lengths
+    sequences = qs.split(seg.states, lengths)
+    reason = qs.degenerate_reason(sequences, n_states, seg.features.X)
+    if reason is not None:
+        return _failed(candidate, f"degenerate: {reason}", n_states=n_states, n_clusters=n_clusters)
+
+    def fit_hmm(X, lengths):
+        model = _hmm(n_states, candidate.topology, candidate_seed(settings.seed, candidate), settings)
+        return model.fit(X, lengths, init_means=seg.rca.centers_)
+
+    metrics = qs.QSMetrics.compute(
+        sequences,
+        n_states,
+        min_dwell=_min_dwell_samples(dataset, settings),
+        indeterminate_masks=qs.split(seg.indeterminate, lengths),
+        likelihood_gain=heldout_gain(seg.features, fit_hmm, settings.folds, seg.model.covariance),
+    ).as_dict()
+    return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
+
+
+def _min_dwell_samples(dataset: Dataset, settings: Settings) -> int:
+    rates = [r.rate_hz for r in dataset.recordings if r.rate_hz]
+    if not rates:  # no sampling rate known: one smoothing window
+        return max(2, int(dataset.preprocess.get("smoothing_window", 5)))
+    return max(2, int(round(settings.min_dwell_s * min(rates))))
+
+
+def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> float:
+    """Held-out log-likelihood gain of the HMM over one Gaussian, nats per sample per dimension.
+
+    Recordings are split round-robin into ``folds``; each fold is scored by an HMM and a single
+    Gaussian (same covariance type) fitted on the other folds. With one recording, its first
+    half trains and its second half is scored. Per sample and per dimension, the gain compares
+    feature sets of different sizes.
+    """
+    sequences = features.sequences()
+    if len(sequences) == 1:
+        half = len(sequences[0]) // 2
+        splits = [([sequences[0][:half]], [sequences[0][half:]])]
+    else:
+        k = min(folds, len(sequences))
+        splits = [
+            ([s for i, s in enumerate(sequences) if i % k != f], [s for i, s in enumerate(sequences) if i % k == f])
+            for f in range(k)
+        ]
+    gain, n_values = 0.0, 0
+    for train, test in splits:
+        X_train, X_test = np.concatenate(train), np.concatenate(test)
+        model = fit_hmm(X_train, [len(s) for s in train])
+        hmm_loglik = model.score(X_test, [len(s) for s in test])
+        gain += hmm_loglik - gaussian_loglik(X_train, X_test, covariance, model.min_covar)
+        n_values += X_test.size
+    return gain / n_values
+
+
+def gaussian_loglik(X_train: np.ndarray, X_test: np.ndarray, covariance: str, min_covar: float) -> float:
+    """Log-likelihood of ``X_test`` under one Gaussian fitted to ``X_train``.
+
+    Variances (eigenvalues for full covariances) are floored at ``min_covar``, as in the HMM.
+    """
+    centred = X_test - X_train.mean(axis=0)
+    d = X_train.shape[1]
+    if covariance == "full":
+        eigenvalues, vectors = np.linalg.eigh(np.cov(X_train, rowvar=False, bias=True).reshape(d, d))
+        eigenvalues = np.maximum(eigenvalues, min_covar)
+        projected = centred @ vectors
+    else:
+        eigenvalues = np.maximum(X_train.var(axis=0), min_covar)
+        if covariance == "spherical":
+            eigenvalues = np.full(d, eigenvalues.mean())
+        projected = centred
+    log_norm = d * np.log(2 * np.pi) + np.log(eigenvalues).sum()
+    return float(-0.5 * (len(X_test) * log_norm + (projected**2 / eigenvalues).sum()))

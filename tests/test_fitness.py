@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+from evoskill.data import Dataset, Recording, load_dataset
+from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik
+
+INFORMATIVE = ("SF", "SM", "T")
+
+
+@pytest.fixture(scope="module")
+def small_robonaut() -> Dataset:
+    """Two repetitions at each of four locations: enough structure, quick to evaluate."""
+    full = load_dataset("builtin:robonaut")
+    keep = [r for r in full.recordings if r.location <= 4 and r.repetition <= 2]
+    return Dataset(full.name, full.groups, keep, full.preprocess, full.metadata)
+
+
+def test_candidate_seed_depends_on_run_seed_and_candidate_only():
+    a = Candidate(("SF", "SM"), 6, "ergodic")
+    assert candidate_seed(0, a) == candidate_seed(0, Candidate(("SF", "SM"), 6, "ergodic"))
+    assert candidate_seed(0, a) != candidate_seed(1, a)
+    assert candidate_seed(0, a) != candidate_seed(0, Candidate(("SF", "SM"), 5, "ergodic"))
+    assert 0 <= candidate_seed(123, a) < 2**32
+
+
+def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):
+    candidate = Candidate(INFORMATIVE, 6, "ergodic")
+    first, second = evaluate(candidate, small_robonaut, Settings()), evaluate(candidate, small_robonaut, Settings())
+    assert first.ok, first.failure
+    assert first.fitness == second.fitness and first.metrics == second.metrics
+    assert 0.0 < first.fitness <= 1.0
+    assert set(first.metrics) == {
+        "transition_sparsity", "symmetry", "determinacy", "likelihood", "consistency",
+        "recording_independence", "occupancy",
+    }
+    assert all(0.0 <= v <= 1.0 for v in first.metrics.values())
+    assert first.n_states == 6 and first.n_clusters >= 1 and first.seconds > 0
+
+
+def test_informative_groups_score_above_all_groups(small_robonaut):
+    settings = Settings()
+    informative = evaluate(Candidate(INFORMATIVE, 6, "ergodic"), small_robonaut, settings)
+    everything = evaluate(Candidate(tuple(small_robonaut.groups), 6, "ergodic"), small_robonaut, settings)
+    assert informative.fitness > everything.fitness
+
+
+def test_a_failure_inside_is_a_failed_score_not_an_exception(small_robonaut):
+    score = evaluate(Candidate(("SF", "XX"), 4, "ergodic"), small_robonaut, Settings())
+    assert not score.ok and score.fitness == 0.0
+    assert "DatasetError" in score.failure and "no group 'XX'" in score.failure
+
+
+def test_constant_features_are_degenerate():
+    rng = np.random.default_rng(0)
+    recordings = [
+        Recording(f"r{i}", 1, i, ("a", "b", "c"), np.column_stack([np.full(50, 2.0), np.full(50, 2.0), rng.normal(size=50)]))
+        for i in range(1, 4)
+    ]
+    dataset = Dataset("flat", {"flat": ("a", "b"), "noise": ("c",)}, recordings, {"smoothing_window": 5})
+    score = evaluate(Candidate(("flat",), 3, "ergodic"), dataset, Settings())
+    assert score.failure == "degenerate: the features are constant"
+
+
+def test_a_state_count_of_one_is_degenerate(small_robonaut):
+    score = evaluate(Candidate(INFORMATIVE, 1, "ergodic"), small_robonaut, Settings())
+    assert score.failure == "degenerate: one state"
+
+
+@pytest.mark.parametrize("covariance", ["diag", "full", "spherical"])
+def test_gaussian_loglik_matches_scipy(covariance):
+    rng = np.random.default_rng(1)
+    train = rng.normal(size=(200, 3)) @ np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.3], [0.0, 0.0, 0.2]])
+    test = rng.normal(size=(50, 3))
+    mean = train.mean(axis=0)
+    if covariance == "full":
+        cov = np.cov(train, rowvar=False, bias=True)
+    elif covariance == "diag":
+        cov = np.diag(train.var(axis=0))
+    else:
+        cov = np.eye(3) * train.var(axis=0).mean()
+    expected = multivariate_normal(mean, cov).logpdf(test).sum()
+    assert gaussian_loglik(train, test, covariance, 1e-12) == pytest.approx(expected, rel=1e-10)
