@@ -110,7 +110,7 @@ def test_viterbi_respects_lengths_and_beats_every_other_path():
         assert value == pytest.approx(best, rel=1e-12)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 10_000), K=st.integers(1, 3), S=st.integers(1, 4),
        T=st.integers(1, 25), H=st.integers(1, 5), sparse=st.booleans())
 def test_scaled_recursion_equals_log_space_property(seed, K, S, T, H, sparse):
