@@ -4,17 +4,6 @@ import numpy as np
 import pytest
 
 
-def chain_model(n_states=3, n_features=2, stay=0.9, separation=4.0, seed=0):
-    """A left-right chain with well separated Gaussian states."""
-    rng = np.random.default_rng(seed)
-    means = np.cumsum(rng.normal(size=(n_states, n_features)), axis=0) * separation
-    transmat = np.eye(n_states) * stay + np.eye(n_states, k=1) * (1 - stay)
-    transmat[-1, -1] = 1.0
-    startprob = np.eye(n_states)[0]
-    variances = rng.uniform(0.5, 1.5, size=(n_states, n_features))
-    return startprob, transmat, means, variances
-
-
 def sample(startprob, transmat, means, variances, lengths, seed=1):
     """Sequences from a diagonal Gaussian HMM; returns X, lengths, states."""
     rng = np.random.default_rng(seed)
@@ -23,7 +12,8 @@ def sample(startprob, transmat, means, variances, lengths, seed=1):
         state = rng.choice(len(startprob), p=startprob)
         for _ in range(length):
             states.append(state)
-            X.append(means[state] + np.sqrt(variances[state]) * rng.standard_normal(means.shape[1]))
+            noise = np.sqrt(variances[state]) * rng.standard_normal(means.shape[1])
+            X.append(means[state] + noise)
             state = rng.choice(len(startprob), p=transmat[state])
     return np.array(X), np.asarray(lengths), np.array(states)
 
