@@ -88,6 +88,14 @@ class GaussianHMM(BaseEstimator):
         occupancy fell below ``em.MIN_OCCUPANCY`` samples.
     n_features_in_ : int
     topology_ : Topology
+
+    Notes
+    -----
+    All sequences and restarts are processed together: the forward-backward recursion is one
+    Python loop over time steps acting on (restarts x sequences x states) arrays (see
+    :mod:`evoskill.hmm.kernels`), emission densities and moments are single matrix products.
+    Fitting and scoring run with one BLAS thread (threadpoolctl): the products are small,
+    and the search runs candidates in parallel processes.
     """
 
     def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
