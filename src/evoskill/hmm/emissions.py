@@ -128,13 +128,11 @@ def floor_full(matrices, min_covar):
 
 def data_covariance(X, kind, min_covar):
     """Covariance parameter of the whole data set, floored: one component's worth."""
-    if X.shape[0] > 1:
-        full = np.atleast_2d(np.cov(X, rowvar=False))
-    else:
-        full = np.zeros((X.shape[1], X.shape[1]))
+    ddof = 1 if X.shape[0] > 1 else 0
     if kind == "full":
+        full = np.atleast_2d(np.cov(X, rowvar=False, ddof=ddof))
         return floor_full(full, min_covar)
-    variances = np.maximum(np.diag(full), min_covar)
+    variances = np.maximum(X.var(axis=0, ddof=ddof), min_covar)
     return variances if kind == "diag" else np.maximum(variances.mean(), min_covar)
 
 

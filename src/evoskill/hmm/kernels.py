@@ -28,7 +28,7 @@ import numpy as np
 TINY = np.finfo(float).tiny
 # A rescaling factor below this means the scaled recursion may have lost precision.
 UNDERFLOW = 1e-200
-RESCALE_EVERY = 8
+RESCALE_EVERY = 16
 
 
 def last_axis_max(values):
@@ -114,17 +114,18 @@ def forward_backward(log_b, startprob, transmat, valid_pair, workspace=None):
     both[:, H:, H:] = transmat.transpose(0, 2, 1)
     after, before = space.array("after", paired.shape), space.array("before", paired.shape)
     loglik, failed = _recurse(after, before, log_b[0], paired, startprob, both, n_chains=2)
-    alpha, ahead, beta = after[..., :H], after[::-1, ..., H:], before[::-1, ..., H:]
+    alpha, beta = after[..., :H], before[::-1, ..., H:]
     gamma = np.multiply(alpha, beta, out=space.array("gamma", log_b.shape))
     norm = last_axis_sum(gamma)
     failed |= (norm < UNDERFLOW).any(axis=0)
     gamma /= np.maximum(norm, TINY)[..., None]
     # xi_t(i, j) = alpha_t(i) a_ij u_{t+1}(j) / sum_i alpha_t(i) beta_t(i)  (Rabiner eq. 37)
     weight = np.where(valid_pair[:, None, :] & ~failed, 1.0 / np.maximum(norm[:-1], TINY), 0.0)
-    weighted = np.multiply(alpha[:-1], weight[..., None],
+    # Pair t with u_{t+1}, stored at reversed step Tp-2-t: walk alpha backwards instead of
+    # copying u, so that both operands of the product are plain strided views.
+    weighted = np.multiply(alpha[-2::-1], weight[::-1, ..., None],
                            out=space.array("weighted", (Tp - 1, K, S, H)))
-    following = space.array("following", (Tp - 1, K, S, H))
-    following[...] = ahead[1:]
+    following = after[:-1, ..., H:]
     counts = np.stack([weighted[:, k].reshape(-1, H).T @ following[:, k].reshape(-1, H)
                        for k in range(K)])
     xi_sum = transmat * counts
