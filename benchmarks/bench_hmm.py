@@ -74,63 +74,86 @@ def evoskill_model(params, covariance):
     return model
 
 
-def timed(fit, repeat, budget=30.0):
-    """Best wall time of up to ``repeat`` runs (fewer once ``budget`` seconds are spent) and
-    the peak traced memory of one more run."""
-    best, spent = np.inf, 0.0
+def best_times(fits, repeat, budget=60.0):
+    """Best wall time of each named fit over up to ``repeat`` rounds run in turn, so that
+    load from other processes falls on every contender alike (fewer rounds once ``budget``
+    seconds are spent).  Returns the times and the last model of each fit."""
+    best = {name: np.inf for name in fits}
+    models, spent = {}, 0.0
     for _ in range(repeat):
-        start = time.perf_counter()
-        model = fit()
-        elapsed = time.perf_counter() - start
-        best, spent = min(best, elapsed), spent + elapsed
+        for name, fit in fits.items():
+            start = time.perf_counter()
+            models[name] = fit()
+            elapsed = time.perf_counter() - start
+            best[name], spent = min(best[name], elapsed), spent + elapsed
         if spent > budget:
             break
+    return best, models
+
+
+def peak_memory(fit):
+    """Peak memory traced during one fit, MiB."""
     tracemalloc.start()
     fit()
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    return best, peak / 2 ** 20, model
+    return peak / 2 ** 20
+
+
+def single_blas_thread(fit):
+    def limited():
+        with threadpool_limits(limits=1, user_api="blas"):
+            return fit()
+    return limited
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="timings are the best of N")
+    parser.add_argument("--repeat", type=int, default=5, help="timings are the best of N")
     args = parser.parse_args()
     X, lengths = workload()
     print(f"workload: {N_SEQUENCES} sequences x {LENGTH} samples x {N_FEATURES} features, "
           f"{N_STATES} states, {N_ITER} Baum-Welch iterations")
     for covariance in ("diag", "full"):
         params = initial_parameters(X, covariance)
-        t_threads, mem_ref, ref = timed(
-            lambda: hmmlearn_model(params, covariance).fit(X, lengths), args.repeat)
-        with threadpool_limits(limits=1, user_api="blas"):
-            t_single, _, _ = timed(lambda: hmmlearn_model(params, covariance).fit(X, lengths),
-                                   args.repeat)
-        t_ref = min(t_threads, t_single)
-        t_ours, mem_ours, ours = timed(
-            lambda: evoskill_model(params, covariance).fit(X, lengths), args.repeat)
-        gap = abs(ours.history_[-1] - ref.monitor_.history[-1]) / abs(ref.monitor_.history[-1])
-        print(f"{covariance:>5}: hmmlearn {t_threads:7.3f} s (1 BLAS thread {t_single:7.3f} s)  "
-              f"evoskill {t_ours:6.3f} s  speed-up {t_ref / t_ours:5.1f}x  | peak memory "
-              f"hmmlearn {mem_ref:5.1f} MiB  evoskill {mem_ours:5.1f} MiB  | final "
-              f"log-likelihood rel. diff {gap:.1e}")
+
+        def reference(params=params, covariance=covariance):
+            return hmmlearn_model(params, covariance).fit(X, lengths)
+
+        def ours(params=params, covariance=covariance):
+            return evoskill_model(params, covariance).fit(X, lengths)
+
+        times, models = best_times({"threads": reference,
+                                    "single": single_blas_thread(reference),
+                                    "evoskill": ours}, args.repeat)
+        t_ref = min(times["threads"], times["single"])
+        final = models["threads"].monitor_.history[-1]
+        gap = abs(models["evoskill"].history_[-1] - final) / abs(final)
+        print(f"{covariance:>5}: hmmlearn {times['threads']:7.3f} s (1 BLAS thread "
+              f"{times['single']:7.3f} s)  evoskill {times['evoskill']:6.3f} s  speed-up "
+              f"{t_ref / times['evoskill']:5.1f}x  | peak memory hmmlearn "
+              f"{peak_memory(single_blas_thread(reference)):5.1f} MiB  evoskill "
+              f"{peak_memory(ours):5.1f} MiB  | "
+              f"final log-likelihood rel. diff {gap:.1e}")
     # What a user runs: each library's own initialisation (hmmlearn: k-means with 10 inits;
     # evoskill: k-means++ seeding) followed by the same 30 iterations.
-    reference = timed(lambda: hmm.GaussianHMM(
-        N_STATES, covariance_type="diag", n_iter=N_ITER, tol=-np.inf, implementation="scaling",
-        random_state=0).fit(X, lengths), args.repeat)[0]
-    ours = timed(lambda: GaussianHMM(N_STATES, max_iter=N_ITER, tol=None, random_state=0).fit(
-        X, lengths), args.repeat)[0]
-    print(f" diag, initialisation included: hmmlearn {reference:7.3f} s  evoskill "
-          f"{ours:6.3f} s  speed-up {reference / ours:5.1f}x")
+    times, _ = best_times({
+        "hmmlearn": lambda: hmm.GaussianHMM(
+            N_STATES, covariance_type="diag", n_iter=N_ITER, tol=-np.inf,
+            implementation="scaling", random_state=0).fit(X, lengths),
+        "evoskill": lambda: GaussianHMM(N_STATES, max_iter=N_ITER, tol=None,
+                                        random_state=0).fit(X, lengths)}, args.repeat)
+    print(f" diag, initialisation included: hmmlearn {times['hmmlearn']:7.3f} s  evoskill "
+          f"{times['evoskill']:6.3f} s  speed-up {times['hmmlearn'] / times['evoskill']:5.1f}x")
     for covariance in ("diag", "full"):
-        times = {}
-        for n_restarts in (1, 10):
-            model = GaussianHMM(N_STATES, covariance=covariance, max_iter=N_ITER, tol=None,
-                                n_restarts=n_restarts, random_state=0)
-            times[n_restarts], memory, _ = timed(lambda m=model: m.fit(X, lengths), args.repeat)
-            print(f"{covariance:>5}: evoskill fit with {n_restarts:2d} restart(s) "
-                  f"{times[n_restarts]:7.3f} s  peak memory {memory:6.1f} MiB")
+        fits = {n: (lambda n=n: GaussianHMM(N_STATES, covariance=covariance, max_iter=N_ITER,
+                                            tol=None, n_restarts=n,
+                                            random_state=0).fit(X, lengths))
+                for n in (1, 10)}
+        times, _ = best_times(fits, args.repeat)
+        for n, fit in fits.items():
+            print(f"{covariance:>5}: evoskill fit with {n:2d} restart(s) {times[n]:7.3f} s  "
+                  f"peak memory {peak_memory(fit):6.1f} MiB")
         print(f"{covariance:>5}: 10 restarts / 1 restart = {times[10] / times[1]:.2f}x")
 
 
