@@ -11,3 +11,7 @@ class DatasetError(EvoskillError, ValueError):
 
 class DatasetWarning(UserWarning):
     """Something in a dataset is usable but suspicious (a constant channel, say)."""
+
+
+class SearchFileError(EvoskillError, ValueError):
+    """A search file (TOML in searches/) is malformed or does not fit its dataset."""
