@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from evoskill import __version__
 from evoskill.errors import EvoskillError
@@ -13,7 +14,6 @@ NOT_BUILT = {
     "resume": "resume a search from its run folder",
     "status": "summarise a finished or running run",
     "export": "export the best automaton of a run",
-    "landscape": "evaluate a grid of candidates exhaustively",
     "decode": "decode recordings into QS sequences with an automaton",
     "classify": "say which automaton explains each recording",
     "evaluate": "score an automaton against a dataset's reference labels",
@@ -27,6 +27,32 @@ def _simulate(args: argparse.Namespace) -> int:
     path = write_robonaut(args.out_dir, seed=args.seed, overwrite=args.force)
     print(f"wrote simulated Robonaut dataset to {path}")
     return 0
+
+
+def _landscape(args: argparse.Namespace) -> int:
+    from evoskill import landscape
+    from evoskill.search import load_search, with_overrides
+
+    spec, dataset = load_search(args.search_file, args.dataset)
+    spec = with_overrides(
+        spec, seed=args.seed, workers=args.workers, sample=args.sample,
+        landscape_states=None if args.states is None else tuple(args.states),
+    )
+    out = Path(args.out) if args.out else landscape.default_output(spec)
+    landscape.check_output(out, overwrite=args.force)
+    size = landscape.grid_size(spec.landscape_space())
+    count = size if spec.landscape.sample is None else min(size, spec.landscape.sample)
+    print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)")
+    scores = landscape.run(spec, dataset, progress=_progress if sys.stderr.isatty() else None)
+    landscape.write_csv(scores, out)
+    failed = sum(not s.ok for s in scores)
+    print(landscape.format_top(scores, args.top))
+    print(f"wrote {len(scores)} candidates ({failed} failed) to {out}")
+    return 0
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"\r  {done}/{total} evaluated", end="\n" if done == total else "", file=sys.stderr, flush=True)
 
 
 def _not_built(name: str):
@@ -54,6 +80,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--force", action="store_true", help="replace OUT_DIR if it already holds a dataset"
     )
     simulate.set_defaults(handler=_simulate)
+
+    land = commands.add_parser(
+        "landscape", help="evaluate a grid of candidates exhaustively (or a seeded sample)"
+    )
+    land.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML)")
+    land.add_argument("--dataset", metavar="PATH", help="dataset folder or builtin:NAME (overrides the file)")
+    land.add_argument("--out", metavar="CSV", help="output table (default results/<search name>/landscape.csv)")
+    land.add_argument("--workers", type=int, metavar="N", help="parallel worker processes")
+    land.add_argument("--sample", type=int, metavar="N", help="evaluate a seeded random sample of N candidates")
+    land.add_argument("--top", type=int, default=10, metavar="N", help="entries to print (default 10)")
+    land.add_argument("--seed", type=int, metavar="N", help="run seed (evaluations and sampling)")
+    land.add_argument("--states", type=int, nargs=2, metavar=("MIN", "MAX"), help="state range of the grid")
+    land.add_argument("--force", action="store_true", help="replace an existing output table")
+    land.set_defaults(handler=_landscape)
 
     for name, summary in NOT_BUILT.items():
         sub = commands.add_parser(name, help=f"{summary} (not built yet)")

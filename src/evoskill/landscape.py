@@ -1,0 +1,195 @@
+"""The landscape: every candidate of a genome space (or a seeded sample of them), evaluated.
+
+The grid is every non-empty subset of the allowed groups x state values (the range, then
+"auto" if allowed) x topologies x drop thresholds x drop modes. Grid point ``i`` is decoded
+from ``i`` as a mixed-radix number, so a sample is drawn from the indices without building
+the grid. Evaluations run in parallel with joblib; ``evaluate`` is pure, so the table does not
+depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from contextlib import suppress
+from pathlib import Path
+
+import numpy as np
+from joblib import Parallel, delayed
+from threadpoolctl import threadpool_limits
+
+from evoskill.data import Dataset
+from evoskill.errors import EvoskillError
+from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Score, Settings, evaluate
+from evoskill.search.config import GenomeSpace, SearchSpec
+
+CANDIDATE_COLUMNS = ("key", "groups", "n_groups", "states", "topology", "drop_threshold", "drop_mode", "fitness")
+RESULT_COLUMNS = ("fitted_states", "rca_clusters", "seconds", "failure")
+
+
+# -- the grid ---------------------------------------------------------------------------
+def grid_size(space: GenomeSpace) -> int:
+    return (
+        (2 ** len(space.groups) - 1)
+        * len(space.state_values())
+        * len(space.topologies)
+        * len(space.drop_thresholds)
+        * len(space.drop_modes)
+    )
+
+
+def candidate_at(space: GenomeSpace, index: int) -> Candidate:
+    """Grid point ``index`` (0 <= index < grid_size): the group subset varies slowest."""
+    if not 0 <= index < grid_size(space):
+        raise IndexError(f"grid index {index} outside [0, {grid_size(space)})")
+    index, mode = divmod(index, len(space.drop_modes))
+    index, threshold = divmod(index, len(space.drop_thresholds))
+    index, topology = divmod(index, len(space.topologies))
+    index, states = divmod(index, len(space.state_values()))
+    mask = index + 1  # the subsets are the masks 1 .. 2**n - 1
+    return Candidate(
+        groups=tuple(g for bit, g in enumerate(space.groups) if mask >> bit & 1),
+        n_states=space.state_values()[states],
+        topology=space.topologies[topology],
+        drop_threshold=space.drop_thresholds[threshold],
+        drop_mode=space.drop_modes[mode],
+    )
+
+
+def grid(space: GenomeSpace, sample: int | None = None, seed: int = 0) -> list[Candidate]:
+    """The whole grid, or ``sample`` distinct points of it drawn with ``seed`` (in grid order)."""
+    size = grid_size(space)
+    if sample is None or sample >= size:
+        indices = range(size)
+    else:
+        indices = np.sort(np.random.default_rng(seed).choice(size, size=sample, replace=False))
+    return [candidate_at(space, int(i)) for i in indices]
+
+
+# -- evaluation -------------------------------------------------------------------------
+def evaluate_all(
+    candidates: Sequence[Candidate],
+    dataset: Dataset,
+    settings: Settings,
+    workers: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Score]:
+    """Scores of ``candidates`` in their order; ``progress(done, total)`` after each one."""
+    tasks = (delayed(_evaluate_single_threaded)(c, dataset, settings) for c in candidates)
+    scores = []
+    for score in Parallel(n_jobs=workers, backend="loky", return_as="generator")(tasks):
+        scores.append(score)
+        if progress is not None:
+            progress(len(scores), len(candidates))
+    return scores
+
+
+def _evaluate_single_threaded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
+    # One BLAS thread per worker: the workers already fill the cores.
+    with threadpool_limits(1):
+        return evaluate(candidate, dataset, settings)
+
+
+def run(spec: SearchSpec, dataset: Dataset, progress: Callable[[int, int], None] | None = None) -> list[Score]:
+    """Evaluate the spec's landscape (its sample, if it asks for one); best first."""
+    candidates = grid(spec.landscape_space(), spec.landscape.sample, spec.seed)
+    return ranked(evaluate_all(candidates, dataset, spec.settings(), spec.workers, progress))
+
+
+def ranked(scores: Sequence[Score]) -> list[Score]:
+    """Best fitness first; ties in candidate-key order, so the table is reproducible."""
+    return sorted(scores, key=lambda s: (-s.fitness, s.candidate.key()))
+
+
+# -- output -----------------------------------------------------------------------------
+def default_output(spec: SearchSpec) -> Path:
+    return Path("results") / spec.name / "landscape.csv"
+
+
+def check_output(path: Path, overwrite: bool) -> None:
+    """Refuse an existing table before hours of evaluation, unless asked to replace it."""
+    if path.exists() and not overwrite:
+        raise EvoskillError(f"{path} already exists; choose another --out or pass --force")
+
+
+def metric_names(scores: Sequence[Score]) -> list[str]:
+    """The scorer's metrics in their usual order, then any others the scores carry."""
+    names = list(DEFAULT_WEIGHTS)
+    for score in scores:
+        names += [m for m in score.metrics if m not in names]
+    return names
+
+
+def table_rows(scores: Sequence[Score]) -> tuple[list[str], list[list[str]]]:
+    """Header and text cells of the landscape table (floats in their exact shortest form)."""
+    metrics = metric_names(scores)
+    rows = []
+    for s in scores:
+        c = s.candidate
+        rows.append(
+            [c.key(), "+".join(c.groups), str(len(c.groups)), str(c.n_states), c.topology,
+             repr(c.drop_threshold), c.drop_mode, repr(s.fitness)]
+            + [repr(s.metrics[m]) if m in s.metrics else "" for m in metrics]
+            + [_text(s.n_states), _text(s.n_clusters), f"{s.seconds:.3f}", s.failure or ""]
+        )
+    return [*CANDIDATE_COLUMNS, *metrics, *RESULT_COLUMNS], rows
+
+
+def write_csv(scores: Sequence[Score], path: Path) -> None:
+    """The table as CSV, written atomically (no half-written table survives a crash)."""
+    header, rows = table_rows(scores)
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    write_atomic(path, buffer.getvalue())
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write a temporary file beside ``path``, fsync it, then rename it over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8", newline="") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        with suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+
+
+def format_top(scores: Sequence[Score], n: int) -> str:
+    """The first ``n`` scores as an aligned text table."""
+    metrics = metric_names(scores[:n])
+    header = ["rank", "fitness", "groups", "states", "fitted", "topology", "drop",
+              *(_short(m) for m in metrics), "failure"]
+    lines = [header]
+    for rank, s in enumerate(scores[:n], start=1):
+        c = s.candidate
+        lines.append(
+            [str(rank), f"{s.fitness:.4f}", "+".join(c.groups), str(c.n_states), _text(s.n_states),
+             c.topology, f"{c.drop_threshold:g}/{c.drop_mode}"]
+            + [f"{s.metrics[m]:.3f}" if m in s.metrics else "-" for m in metrics]
+            + [s.failure or ""]
+        )
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    numeric = {0, 1, 3, 4, *range(7, 7 + len(metrics))}
+    return "\n".join(
+        "  ".join(cell.rjust(w) if i in numeric else cell.ljust(w) for i, (cell, w) in enumerate(zip(line, widths))).rstrip()
+        for line in lines
+    )
+
+
+def _short(metric: str) -> str:
+    """A column header: the metric's last word (transition_sparsity -> sparsity)."""
+    return metric.rsplit("_", 1)[-1]
+
+
+def _text(value) -> str:
+    return "" if value is None else str(value)
