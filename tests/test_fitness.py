@@ -81,3 +81,14 @@ def test_gaussian_loglik_matches_scipy(covariance):
         cov = np.eye(3) * train.var(axis=0).mean()
     expected = multivariate_normal(mean, cov).logpdf(test).sum()
     assert gaussian_loglik(train, test, covariance, 1e-12) == pytest.approx(expected, rel=1e-10)
+
+
+def test_unreachable_chain_states_keep_stochastic_rows(small_robonaut):
+    # Twelve left-right states on one group: the last states are never reached, and their
+    # expected transition counts underflow; the fitted rows must still be distributions.
+    from evoskill.fitness import segment
+
+    seg = segment(Candidate(("T",), 12, "left-right"), small_robonaut, Settings())
+    assert np.allclose(seg.model.transmat_.sum(axis=1), 1.0)
+    score = evaluate(Candidate(("T",), 12, "left-right"), small_robonaut, Settings())
+    assert score.failure is None or score.failure.startswith("degenerate: state")

@@ -100,15 +100,16 @@ def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
     """M-step (Rabiner eqs. 40a-c, 52-54) with re-seeding of starved components."""
     startprob = stats.start / stats.start.sum(axis=-1, keepdims=True)
     outgoing = stats.xi_sum.sum(axis=-1, keepdims=True)
-    # A hidden position never left (or never visited) keeps its transition row.
-    transmat = np.where(outgoing > 0, stats.xi_sum / np.maximum(outgoing, kernels.TINY),
+    # A hidden position never left (or never visited) keeps its transition row; so does one
+    # whose expected count underflows below TINY, where dividing would not give a distribution.
+    transmat = np.where(outgoing > kernels.TINY, stats.xi_sum / np.maximum(outgoing, kernels.TINY),
                         params.transmat)
     occupancy, first, second = emissions.moments(grid, stats.component_posterior, kind)
     means, covars = emissions.maximise(occupancy, first, second, kind, min_covar)
     K, N, M = params.weights.shape
     per_state = occupancy.reshape(K, N, M)
     state_total = per_state.sum(axis=-1, keepdims=True)
-    weights = np.where(state_total > 0, per_state / np.maximum(state_total, kernels.TINY),
+    weights = np.where(state_total > kernels.TINY, per_state / np.maximum(state_total, kernels.TINY),
                        params.weights)
     updated = Params(startprob, transmat, weights, means, covars)
     _reseed(updated, occupancy < MIN_OCCUPANCY, grid, stats.best_state_log_density,
