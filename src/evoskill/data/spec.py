@@ -29,12 +29,12 @@ table per stream for recordings made of several streams sampled at different rat
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from evoskill.errors import DatasetError
 from evoskill.suggest import check_keys, did_you_mean
+from evoskill.tomlfile import read_toml
 
 METADATA_KEYS = ("name", "description", "source", "license")
 TOP_KEYS = METADATA_KEYS + (
@@ -103,15 +103,7 @@ class DatasetSpec:
 def read_spec(root: Path) -> DatasetSpec:
     """Parse and validate ``root/dataset.toml``; every error names the file and the entry."""
     toml_path = root / "dataset.toml"
-    if not toml_path.is_file():
-        hint = ""
-        if root.is_dir():
-            hint = did_you_mean("dataset.toml", [p.name for p in root.glob("*.toml")])
-        raise DatasetError(f"{toml_path} not found{hint}: a dataset folder needs a dataset.toml")
-    try:
-        doc = tomllib.loads(toml_path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as error:
-        raise DatasetError(f"{toml_path}: not valid TOML: {error}") from None
+    doc = read_toml(toml_path, DatasetError, "a dataset folder needs a dataset.toml")
     where = str(toml_path)
     check_keys(doc, TOP_KEYS, where, DatasetError)
 

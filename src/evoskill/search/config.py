@@ -48,7 +48,6 @@ from __future__ import annotations
 import inspect
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -60,6 +59,7 @@ from evoskill.errors import SearchFileError
 from evoskill.fitness import AUTO, DEFAULT_WEIGHTS, Settings
 from evoskill.hmm import TOPOLOGY_NAMES, GaussianHMM
 from evoskill.suggest import check_keys, did_you_mean
+from evoskill.tomlfile import read_toml
 
 ALGORITHMS = ("ga", "pso", "nsga2")
 DROP_MODES = ("harsh", "soft")
@@ -172,13 +172,7 @@ def load_search(path: str | os.PathLike, dataset_override: str | os.PathLike | N
 def parse_search(path: str | os.PathLike) -> SearchSpec:
     """Parse and validate a search file on its own; every error names the file and the key."""
     path = Path(path).expanduser().resolve()
-    if not path.is_file():
-        hint = did_you_mean(path.name, [p.name for p in path.parent.glob("*.toml")]) if path.parent.is_dir() else ""
-        raise SearchFileError(f"search file {path} not found{hint}")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as error:
-        raise SearchFileError(f"{path}: not valid TOML: {error}") from None
+    doc = read_toml(path, SearchFileError, "give the path of a search file (TOML)")
     where = str(path)
     check_keys(doc, TOP_KEYS, where, SearchFileError)
     if "dataset" not in doc:
