@@ -164,3 +164,19 @@ def test_search_file_errors_print_cleanly(tmp_path, capsys):
     assert main(["landscape", str(path)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("evoskill landscape: error:") and str(path) in err and "did you mean 'ergodic'?" in err
+
+
+def test_atomic_writes_get_ordinary_permissions_and_leave_no_temporary(tmp_path):
+    import os
+    import stat
+
+    from evoskill.landscape import write_atomic
+
+    previous = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "table.csv", "a,b\n1,2\n")
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE((tmp_path / "table.csv").stat().st_mode) == 0o644
+    assert (tmp_path / "table.csv").read_text() == "a,b\n1,2\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]

@@ -157,6 +157,7 @@ def write_atomic(path: Path, text: str) -> None:
             file.write(text)
             file.flush()
             os.fsync(file.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes it private; outputs are not
         os.replace(temporary, path)
     except BaseException:
         with suppress(FileNotFoundError):
@@ -193,3 +194,9 @@ def _short(metric: str) -> str:
 
 def _text(value) -> str:
     return "" if value is None else str(value)
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
