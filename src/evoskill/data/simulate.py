@@ -154,7 +154,7 @@ def _regimes(rng: np.random.Generator, duration: float, n_channels: int, scale: 
     return lambda t: levels[regime[np.searchsorted(switches, t)]]
 
 
-def _glitches(rng, t, onsets, n_channels, scale, rate_hz):
+def _glitches(rng, t, onsets, n_channels, scale):
     """Short spikes at the given onset times and at random times (about one per 15 s)."""
     out = np.zeros((len(t), n_channels))
     times = np.concatenate([onsets + rng.normal(0, 0.2, len(onsets)), rng.uniform(0, t[-1], int(t[-1] / 15) + 1)])
@@ -211,7 +211,7 @@ def _simulate_recording(rng: np.random.Generator, location: _Location, home: np.
         + wrist_regimes(t_arm)
         + tug
         + 0.6 * rng.standard_t(3, size=(n, 6))
-        + _glitches(rng, t_arm, contact_onsets, 6, 4.0, ARM_RATE_HZ)
+        + _glitches(rng, t_arm, contact_onsets, 6, 4.0)
     )
     progress = _progress(t_arm, bounds)[:, None]
     posture = home + progress * (location.target_posture - home) + rng.normal(0, 0.01, (n, 7))
@@ -243,7 +243,7 @@ def _simulate_recording(rng: np.random.Generator, location: _Location, home: np.
         + finger_drift(t_hand)
         + finger_regimes(t_hand)
         + 0.3 * rng.standard_t(3, (m, 5))
-        + _glitches(rng, t_hand, contact_onsets, 5, 3.0, HAND_RATE_HZ)
+        + _glitches(rng, t_hand, contact_onsets, 5, 3.0)
     )
     closure = (w @ np.array([0.0, 0.0, 0.2, 0.7, 1.0, 1.0]))[:, None]
     finger_position = closure * np.linspace(0.4, 1.4, 12) + rng.normal(0, 0.01, (m, 12))
