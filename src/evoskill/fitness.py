@@ -159,12 +159,12 @@ def _evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Sco
     n_states, n_clusters = seg.model.n_states, int(seg.rca.n_clusters_)
     lengths = seg.features.lengths
     sequences = qs.split(seg.states, lengths)
-    reason = qs.degenerate_reason(sequences, n_states, seg.features.X)
+    reason = qs.degenerate_reason(sequences, n_states)  # segment() already refused constant features
     if reason is not None:
         return _failed(candidate, f"degenerate: {reason}", n_states=n_states, n_clusters=n_clusters)
 
     def fit_hmm(X, lengths):
-        model = _hmm(n_states, candidate.topology, candidate_seed(settings.seed, candidate), settings)
+        model = _hmm(n_states, candidate.topology, seg.model.random_state, settings)
         return model.fit(X, lengths, init_means=seg.rca.centers_)
 
     metrics = qs.QSMetrics.compute(
