@@ -3,14 +3,16 @@ import sys
 
 import pytest
 
-from evoskill.cli import NOT_BUILT, main
+from evoskill.cli import automaton, main, search
+
+NOT_BUILT = {**search.COMMANDS, **automaton.COMMANDS}  # commands still answering "not built yet"
 
 
 def test_help_lists_every_subcommand():
     result = subprocess.run(
         [sys.executable, "-m", "evoskill.cli", "--help"], capture_output=True, text=True, check=True
     )
-    for command in ["simulate", *NOT_BUILT]:
+    for command in ["simulate", "landscape", "run", "export", "decode", "report"]:
         assert command in result.stdout
 
 

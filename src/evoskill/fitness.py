@@ -156,6 +156,11 @@ def _evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Sco
         seg = segment(candidate, dataset, settings)
     except Degenerate as reason:
         return _failed(candidate, f"degenerate: {reason}")
+    return score_segmentation(seg, candidate, dataset, settings)
+
+
+def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
+    """The QS metrics and fitness of a segmentation (``seconds`` is left at 0)."""
     n_states, n_clusters = seg.model.n_states, int(seg.rca.n_clusters_)
     lengths = seg.features.lengths
     sequences = qs.split(seg.states, lengths)

@@ -1,0 +1,5 @@
+import sys
+
+from evoskill.cli import main
+
+sys.exit(main())

@@ -1,0 +1,67 @@
+"""`evoskill simulate` and `evoskill landscape`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_commands(commands) -> None:
+    simulate = commands.add_parser(
+        "simulate", help="write the simulated Robonaut reach-and-grasp dataset to a folder"
+    )
+    simulate.add_argument("out_dir", metavar="OUT_DIR")
+    simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    simulate.add_argument(
+        "--force", action="store_true", help="replace OUT_DIR if it already holds a dataset"
+    )
+    simulate.set_defaults(handler=_simulate)
+
+    land = commands.add_parser(
+        "landscape", help="evaluate a grid of candidates exhaustively (or a seeded sample)"
+    )
+    land.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML)")
+    land.add_argument("--dataset", metavar="PATH", help="dataset folder or builtin:NAME (overrides the file)")
+    land.add_argument("--out", metavar="CSV", help="output table (default results/<search name>/landscape.csv)")
+    land.add_argument("--workers", type=int, metavar="N", help="parallel worker processes")
+    land.add_argument("--sample", type=int, metavar="N", help="evaluate a seeded random sample of N candidates")
+    land.add_argument("--top", type=int, default=10, metavar="N", help="entries to print (default 10)")
+    land.add_argument("--seed", type=int, metavar="N", help="run seed (evaluations and sampling)")
+    land.add_argument("--states", type=int, nargs=2, metavar=("MIN", "MAX"), help="state range of the grid")
+    land.add_argument("--force", action="store_true", help="replace an existing output table")
+    land.set_defaults(handler=_landscape)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from evoskill.data.simulate import write_robonaut
+
+    path = write_robonaut(args.out_dir, seed=args.seed, overwrite=args.force)
+    print(f"wrote simulated Robonaut dataset to {path}")
+    return 0
+
+
+def _landscape(args: argparse.Namespace) -> int:
+    from evoskill import landscape
+    from evoskill.search import load_search, with_overrides
+
+    spec, dataset = load_search(args.search_file, args.dataset)
+    spec = with_overrides(
+        spec, seed=args.seed, workers=args.workers, sample=args.sample,
+        landscape_states=None if args.states is None else tuple(args.states),
+    )
+    out = Path(args.out) if args.out else landscape.default_output(spec)
+    landscape.check_output(out, overwrite=args.force)
+    size = landscape.grid_size(spec.landscape_space())
+    count = size if spec.landscape.sample is None else min(size, spec.landscape.sample)
+    print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)")
+    scores = landscape.run(spec, dataset, progress=_progress if sys.stderr.isatty() else None)
+    landscape.write_csv(scores, out)
+    failed = sum(not s.ok for s in scores)
+    print(landscape.format_top(scores, args.top))
+    print(f"wrote {len(scores)} candidates ({failed} failed) to {out}")
+    return 0
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"\r  {done}/{total} evaluated", end="\n" if done == total else "", file=sys.stderr, flush=True)
