@@ -170,7 +170,7 @@ def test_atomic_writes_get_ordinary_permissions_and_leave_no_temporary(tmp_path)
     import os
     import stat
 
-    from evoskill.landscape import write_atomic
+    from evoskill.atomic import write_atomic
 
     previous = os.umask(0o022)
     try:

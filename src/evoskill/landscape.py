@@ -11,16 +11,14 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-import tempfile
 from collections.abc import Callable, Sequence
-from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
 from joblib import Parallel, delayed
 from threadpoolctl import threadpool_limits
 
+from evoskill.atomic import write_atomic
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
 from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Score, Settings, evaluate
@@ -148,23 +146,6 @@ def write_csv(scores: Sequence[Score], path: Path) -> None:
     write_atomic(path, buffer.getvalue())
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write a temporary file beside ``path``, fsync it, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8", newline="") as file:
-            file.write(text)
-            file.flush()
-            os.fsync(file.fileno())
-        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes it private; outputs are not
-        os.replace(temporary, path)
-    except BaseException:
-        with suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
-
-
 def format_top(scores: Sequence[Score], n: int) -> str:
     """The first ``n`` scores as an aligned text table."""
     metrics = metric_names(scores[:n])
@@ -194,9 +175,3 @@ def _short(metric: str) -> str:
 
 def _text(value) -> str:
     return "" if value is None else str(value)
-
-
-def _umask() -> int:
-    current = os.umask(0)
-    os.umask(current)
-    return current
