@@ -8,7 +8,7 @@ SHARED_DATA = Path(os.environ.get("EVOSKILL_SHARED_DATA", Path(__file__).resolve
 WIPING = SHARED_DATA / "wiping-circular"
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def wiping_path() -> Path:
     if not (WIPING / "dataset.toml").is_file():
         pytest.fail(f"the shared wiping dataset is missing at {WIPING}")

@@ -15,3 +15,7 @@ class DatasetWarning(UserWarning):
 
 class SearchFileError(EvoskillError, ValueError):
     """A search file (TOML in searches/) is malformed or does not fit its dataset."""
+
+
+class AutomatonError(EvoskillError, ValueError):
+    """An automaton file is malformed, or recordings do not fit the automaton."""
