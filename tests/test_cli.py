@@ -3,9 +3,9 @@ import sys
 
 import pytest
 
-from evoskill.cli import automaton, main, search
+from evoskill.cli import automaton, main
 
-NOT_BUILT = {**search.COMMANDS, **automaton.COMMANDS}  # commands still answering "not built yet"
+NOT_BUILT = {**automaton.COMMANDS}  # commands still answering "not built yet"
 
 
 def test_help_lists_every_subcommand():

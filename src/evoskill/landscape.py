@@ -3,8 +3,8 @@
 The grid is every non-empty subset of the allowed groups x state values (the range, then
 "auto" if allowed) x topologies x drop thresholds x drop modes. Grid point ``i`` is decoded
 from ``i`` as a mixed-radix number, so a sample is drawn from the indices without building
-the grid. Evaluations run in parallel with joblib; ``evaluate`` is pure, so the table does not
-depend on the number of workers.
+the grid. Evaluations run in parallel (evoskill.search.parallel); ``evaluate`` is pure, so
+the table does not depend on the number of workers.
 """
 
 from __future__ import annotations
@@ -15,14 +15,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-from joblib import Parallel, delayed
-from threadpoolctl import threadpool_limits
 
 from evoskill.atomic import write_atomic
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
-from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Score, Settings, evaluate
+from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Score, Settings
 from evoskill.search.config import GenomeSpace, SearchSpec
+from evoskill.search.parallel import Evaluator
 
 CANDIDATE_COLUMNS = ("key", "groups", "n_groups", "states", "topology", "drop_threshold", "drop_mode", "fitness")
 RESULT_COLUMNS = ("fitted_states", "rca_clusters", "seconds", "failure")
@@ -76,19 +75,8 @@ def evaluate_all(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Score]:
     """Scores of ``candidates`` in their order; ``progress(done, total)`` after each one."""
-    tasks = (delayed(_evaluate_single_threaded)(c, dataset, settings) for c in candidates)
-    scores = []
-    for score in Parallel(n_jobs=workers, backend="loky", return_as="generator")(tasks):
-        scores.append(score)
-        if progress is not None:
-            progress(len(scores), len(candidates))
-    return scores
-
-
-def _evaluate_single_threaded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
-    # One BLAS thread per worker: the workers already fill the cores.
-    with threadpool_limits(1):
-        return evaluate(candidate, dataset, settings)
+    with Evaluator(dataset, settings, workers) as evaluator:
+        return evaluator.map(candidates, progress)
 
 
 def run(spec: SearchSpec, dataset: Dataset, progress: Callable[[int, int], None] | None = None) -> list[Score]:
@@ -121,9 +109,12 @@ def metric_names(scores: Sequence[Score]) -> list[str]:
     return names
 
 
-def table_rows(scores: Sequence[Score]) -> tuple[list[str], list[list[str]]]:
-    """Header and text cells of the landscape table (floats in their exact shortest form)."""
-    metrics = metric_names(scores)
+def table_rows(scores: Sequence[Score], metrics: Sequence[str] | None = None) -> tuple[list[str], list[list[str]]]:
+    """Header and text cells of the landscape table (floats in their exact shortest form).
+
+    ``metrics`` fixes the metric columns (default: :func:`metric_names` of the scores).
+    """
+    metrics = metric_names(scores) if metrics is None else list(metrics)
     rows = []
     for s in scores:
         c = s.candidate

@@ -7,6 +7,8 @@ Every section is optional except ``dataset``::
     dataset = "builtin:robonaut"          # or a dataset folder, relative to this file
     seed = 0                              # run seed: evaluation seeds and sampling derive from it
     workers = 2                           # parallel evaluation processes
+    backend = "loky"                      # "loky" (local processes) | "dask" (a Dask cluster)
+    scheduler = "tcp://127.0.0.1:8786"    # the Dask scheduler's address (backend "dask" only)
 
     [search]                              # the evolutionary search (evoskill run)
     algorithm = "ga"                      # "ga" | "pso" | "nsga2"
@@ -62,9 +64,10 @@ from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
 
 ALGORITHMS = ("ga", "pso", "nsga2")
+BACKENDS = ("loky", "dask")
 DROP_MODES = ("harsh", "soft")
 TOP_KEYS = (
-    "name", "description", "dataset", "seed", "workers",
+    "name", "description", "dataset", "seed", "workers", "backend", "scheduler",
     "search", "genome", "scorer", "hmm", "rca", "preprocess", "landscape",
 )
 SEARCH_KEYS = ("algorithm", "population", "generations", "time_limit", "stagnation")
@@ -127,6 +130,8 @@ class SearchSpec:
     description: str = ""
     seed: int = 0
     workers: int = 2
+    backend: str = "loky"
+    scheduler: str | None = None  # Dask scheduler address
     search: SearchOptions = SearchOptions()
     genome: GenomeSpace = GenomeSpace()
     landscape: LandscapeOptions = LandscapeOptions()
@@ -190,6 +195,7 @@ def parse_search(path: str | os.PathLike) -> SearchSpec:
         description=_string(doc.get("description", ""), "description", where),
         seed=_integer(doc.get("seed", 0), "seed", where, low=0),
         workers=_integer(doc.get("workers", 2), "workers", where, low=1),
+        **_backend(doc, where),
         search=_search(_section(doc, "search", where), where),
         genome=genome,
         landscape=_landscape(_section(doc, "landscape", where), max_states, where),
@@ -206,6 +212,11 @@ def with_overrides(
     *,
     seed: int | None = None,
     workers: int | None = None,
+    backend: str | None = None,
+    scheduler: str | None = None,
+    population: int | None = None,
+    generations: int | None = None,
+    time_limit: float | None = None,
     sample: int | None = None,
     landscape_states: tuple[int, int] | None = None,
 ) -> SearchSpec:
@@ -215,6 +226,17 @@ def with_overrides(
         spec = replace(spec, seed=_integer(seed, "--seed", where, low=0))
     if workers is not None:
         spec = replace(spec, workers=_integer(workers, "--workers", where, low=1))
+    if backend is not None or scheduler is not None:
+        given = {"backend": backend or spec.backend, "scheduler": scheduler or spec.scheduler}
+        spec = replace(spec, **_backend(given, where, flags=True))
+    search = spec.search
+    if population is not None:
+        search = replace(search, population=_integer(population, "--population", where, low=2))
+    if generations is not None:
+        search = replace(search, generations=_integer(generations, "--generations", where, low=1))
+    if time_limit is not None:
+        search = replace(search, time_limit=_positive(time_limit, "--time-limit", where))
+    spec = replace(spec, search=search)
     landscape = spec.landscape
     if sample is not None:
         landscape = replace(landscape, sample=_integer(sample, "--sample", where, low=1))
@@ -230,6 +252,18 @@ def _section(doc: dict, name: str, where: str) -> dict:
     if not isinstance(table, dict):
         raise SearchFileError(f"{where}: [{name}] must be a table, got {table!r}")
     return table
+
+
+def _backend(table: dict, where: str, flags: bool = False) -> dict:
+    """``backend`` and ``scheduler`` (from the file's top level or the command line)."""
+    names = ("--backend", "--scheduler") if flags else ("backend", "scheduler")
+    backend = _choice(table.get("backend", "loky"), names[0], BACKENDS, where)
+    scheduler = table.get("scheduler")
+    if scheduler is not None:
+        scheduler = _string(scheduler, names[1], where)
+    if backend == "dask" and not scheduler:
+        raise SearchFileError(f"{where}: {names[0]} dask needs {names[1]}: the Dask scheduler's address")
+    return {"backend": backend, "scheduler": scheduler}
 
 
 def _search(table: dict, where: str) -> SearchOptions:

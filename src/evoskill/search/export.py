@@ -1,0 +1,43 @@
+"""The best automaton of a run: built by evoskill.automaton, written as JSON or DOT."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from evoskill import __version__
+from evoskill.atomic import write_atomic
+from evoskill.search.store import RunFolder, RunFolderError
+
+FORMATS = ("json", "dot")
+
+
+def provenance(folder: RunFolder) -> dict:
+    info = folder.info()
+    return {
+        "search_sha256": info["search_sha256"],
+        "seed": folder.spec().seed,
+        "evoskill_version": __version__,
+        "numpy_version": np.__version__,
+        "run": folder.path.resolve().name,
+    }
+
+
+def default_path(folder: RunFolder, fmt: str) -> Path:
+    return folder.best_dir / f"automaton.{fmt}"
+
+
+def export_best(folder: RunFolder, outputs: dict[str, Path]) -> None:
+    """Build the best candidate's automaton once and write it to ``outputs`` (format -> path)."""
+    from evoskill.automaton import build
+
+    candidate = folder.best()
+    if candidate is None:
+        raise RunFolderError(f"{folder.path} has no scored candidate yet: nothing to export")
+    automaton = build(candidate, folder.dataset(), folder.spec().settings(), provenance(folder))
+    for fmt, path in outputs.items():
+        if fmt == "json":
+            automaton.save(path)
+        else:
+            write_atomic(path, automaton.to_dot())

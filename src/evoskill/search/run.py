@@ -1,0 +1,174 @@
+"""A search job: generations of an engine, evaluated in parallel, checkpointed after each one.
+
+A checkpoint holds everything the rest of the run depends on: the population to evaluate
+next, the engine's memory, the state of its random generator, the generation log, the best
+candidate and how much of evaluations.csv belongs to it. Evaluations are pure and cached by
+candidate key (the cache is rebuilt from evaluations.csv on resume), so a run resumed from
+any checkpoint, with any number of workers, ends exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from evoskill import __version__
+from evoskill.data import Dataset
+from evoskill.fitness import Score
+from evoskill.search.config import SearchSpec
+from evoskill.search.ga import GeneticAlgorithm
+from evoskill.search.genome import GenomeCodec
+from evoskill.search.nsga2 import NSGA2, pareto_front
+from evoskill.search.parallel import Evaluator
+from evoskill.search.progress import Console
+from evoskill.search.pso import ParticleSwarm
+from evoskill.search.signals import StopSignals
+from evoskill.search.store import RunFolder, sha256_file
+
+
+def objectives(spec: SearchSpec) -> list[str]:
+    """NSGA-II's objectives: the metrics that carry weight."""
+    return [m for m, w in spec.settings().weights.items() if w > 0]
+
+
+def make_engine(spec: SearchSpec, codec: GenomeCodec):
+    size = spec.search.population
+    if spec.search.algorithm == "ga":
+        return GeneticAlgorithm(codec, size)
+    if spec.search.algorithm == "pso":
+        return ParticleSwarm(codec, size)
+    return NSGA2(codec, size, objectives(spec))
+
+
+@dataclass
+class RunState:
+    """The body of a checkpoint."""
+
+    search_sha256: str
+    generation: int  # generations finished
+    population: list[list[int]]  # genomes to evaluate next
+    engine: dict
+    rng: dict  # numpy bit generator state
+    log: list[dict]
+    best: dict | None  # {"key", "fitness"}
+    stagnant: int  # generations since the best last improved
+    elapsed: float  # seconds spent in generations, over every session
+    evaluations: dict  # extent of evaluations.csv: {"bytes", "sha256"}
+    finished: str | None = None  # why the run stopped: generations | stagnation | time limit
+
+
+def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict) -> RunFolder:
+    """A new run folder and its first checkpoint (the initial population, not yet evaluated)."""
+    info = {
+        "name": spec.name, "search_file": str(search_file.resolve()), "dataset": spec.dataset,
+        "groups": list(spec.genome.groups), "overrides": overrides, "evoskill_version": __version__,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    folder = RunFolder.create(out, search_file, info)
+    codec = GenomeCodec(spec.genome)
+    rng = np.random.default_rng(spec.seed)
+    population = make_engine(spec, codec).start(rng)
+    extent = folder.append_evaluations(0, [])
+    state = RunState(
+        search_sha256=sha256_file(folder.search_file), generation=0, population=[list(g) for g in population],
+        engine={}, rng=rng.bit_generator.state, log=[], best=None, stagnant=0, elapsed=0.0, evaluations=extent,
+    )
+    folder.checkpoints.save(asdict(state))
+    return folder
+
+
+class Search:
+    """The generation loop of one run folder, from its latest usable checkpoint."""
+
+    def __init__(self, folder: RunFolder, dataset: Dataset, console: Console):
+        self.folder, self.dataset, self.console = folder, dataset, console
+        self.spec = folder.spec()
+        self.codec = GenomeCodec(self.spec.genome)
+        self.engine = make_engine(self.spec, self.codec)
+        self.rng = np.random.default_rng()
+        self.cache: dict[str, tuple[int, Score]] = {}
+        self.state: RunState | None = None
+
+    def run(self, workers: int, backend: str, scheduler: str | None) -> RunState:
+        """Run generations until the run finishes; SIGINT/SIGTERM raise Stopped between checkpoints."""
+        with self.folder.lock(), StopSignals() as signals:
+            self._load()
+            with Evaluator(self.dataset, self.spec.settings(), workers, backend, scheduler) as evaluator:
+                while self.state.finished is None:
+                    self._generation(evaluator, signals)
+        return self.state
+
+    def _load(self) -> None:
+        """The latest usable checkpoint; evaluations.csv cut back to what it recorded."""
+        body, note = self.folder.checkpoint()
+        if note:
+            self.console.message(f"warning: {note}")
+        self.state = RunState(**body)
+        if self.state.engine:
+            self.engine.restore(self.state.engine)
+        self.rng.bit_generator.state = self.state.rng
+        self.folder.truncate_evaluations(self.state.evaluations)
+        self.cache = {s.candidate.key(): (g, s) for g, s in self.folder.read_scores(self.state.evaluations["bytes"])}
+
+    def _generation(self, evaluator: Evaluator, signals: StopSignals) -> None:
+        state, options = self.state, self.spec.search
+        start = time.perf_counter()
+        genomes = [self.codec.check(g) for g in state.population]
+        candidates = [self.codec.decode(g) for g in genomes]
+        new = list({c.key(): c for c in candidates if c.key() not in self.cache}.values())
+        self.console.generation_started(state.generation, options.generations, state.best and state.best["fitness"])
+        fresh = evaluator.map(new, self.console.evaluated)
+        for score in fresh:
+            self.cache[score.candidate.key()] = (state.generation, score)
+        scores = [self.cache[c.key()][1] for c in candidates]
+        self.engine.tell(genomes, scores)
+
+        improved = self._update_best(fresh)
+        state.stagnant = 0 if improved else state.stagnant + 1
+        seconds = time.perf_counter() - start
+        state.elapsed += seconds
+        row = {
+            "generation": state.generation, "evaluations": len(new), "cache_hits": len(candidates) - len(new),
+            "best_fitness": state.best["fitness"] if state.best else 0.0,
+            "mean_fitness": float(np.mean([s.fitness for s in scores])),
+            "diversity": self.codec.diversity(genomes), "seconds": round(seconds, 3),
+            "best_key": state.best["key"] if state.best else "",
+        }
+        state.log.append(row)
+        state.generation += 1
+        state.finished = self._finished()
+        state.population = [] if state.finished else [list(g) for g in self.engine.ask(self.rng)]
+        state.engine, state.rng = self.engine.state(), self.rng.bit_generator.state
+
+        with signals.deferred():
+            state.evaluations = self.folder.append_evaluations(row["generation"], fresh)
+            self.folder.write_generations(state.log)
+            if options.algorithm == "nsga2":
+                front = pareto_front([s for _, s in self.cache.values()], objectives(self.spec))
+                generation_of = {s.candidate.key(): g for g, s in self.cache.values()}
+                self.folder.write_pareto([(generation_of[s.candidate.key()], s) for s in front])
+            self.folder.checkpoints.save(asdict(state))
+        self.console.generation_finished(row, options.generations)
+
+    def _update_best(self, fresh: list[Score]) -> bool:
+        """Best = highest fitness, ties to the smaller key; True if it changed."""
+        best = self.state.best
+        changed = False
+        for score in fresh:
+            if score.ok and (best is None or (-score.fitness, score.candidate.key()) < (-best["fitness"], best["key"])):
+                best, changed = {"key": score.candidate.key(), "fitness": score.fitness}, True
+        self.state.best = best
+        return changed
+
+    def _finished(self) -> str | None:
+        options, state = self.spec.search, self.state
+        if state.generation >= options.generations:
+            return "generations"
+        if options.stagnation is not None and state.stagnant >= options.stagnation:
+            return "stagnation"
+        if options.time_limit is not None and state.elapsed >= options.time_limit:
+            return "time limit"
+        return None

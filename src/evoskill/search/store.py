@@ -1,0 +1,240 @@
+"""The run folder (``results/<run>/``): its files, how they are written, and a reader for them.
+
+Layout (docs/runs.md documents it for users and the report):
+
+    search.toml            frozen copy of the search file, byte for byte
+    run.json               what the command line added: resolved dataset and groups, overrides
+    checkpoint.json        the latest checkpoint (evoskill.search.checkpoint)
+    checkpoint.prev.json   the one before it
+    evaluations.csv        every evaluation, appended once per generation
+    generations.csv        one row per finished generation
+    pareto.csv             nsga2 only: the non-dominated evaluations so far
+    best/automaton.json    written by export (and at the end of a run)
+    best/automaton.dot
+    run.lock               held (flock) while a process runs the search
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import hashlib
+import io
+import json
+import os
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+
+import pandas as pd
+
+from evoskill.atomic import write_atomic
+from evoskill.data import Dataset, load_dataset
+from evoskill.errors import EvoskillError
+from evoskill.fitness import AUTO, DEFAULT_WEIGHTS, Candidate, Score
+from evoskill.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
+from evoskill.search.checkpoint import Checkpoints
+from evoskill.search.config import SearchSpec, parse_search, with_overrides
+
+RUN_FORMAT = "evoskill-run"
+RUN_VERSION = 1
+METRICS = tuple(DEFAULT_WEIGHTS)
+EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMNS)
+GENERATION_COLUMNS = (
+    "generation", "evaluations", "cache_hits", "best_fitness", "mean_fitness", "diversity", "seconds", "best_key",
+)
+
+
+class RunFolderError(EvoskillError):
+    """A run folder is missing, damaged, busy, or belongs to another search file."""
+
+
+def sha256_file(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class RunFolder:
+    """One run folder. Reading needs no dataset; the engines also write through it."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.search_file = self.path / "search.toml"
+        self.run_file = self.path / "run.json"
+        self.evaluations_file = self.path / "evaluations.csv"
+        self.generations_file = self.path / "generations.csv"
+        self.pareto_file = self.path / "pareto.csv"
+        self.best_dir = self.path / "best"
+        self.checkpoints = Checkpoints(self.path / "checkpoint.json", self.path / "checkpoint.prev.json")
+
+    # -- creating -------------------------------------------------------------------------
+    @classmethod
+    def create(cls, path: str | os.PathLike, search_file: Path, info: dict) -> RunFolder:
+        """A new run folder with the frozen search file, run.json and the evaluations header.
+
+        An existing folder is refused: it may hold hours of work.
+        """
+        folder = cls(path)
+        if folder.path.exists():
+            if folder.search_file.exists() and folder.search_file.read_bytes() != search_file.read_bytes():
+                raise RunFolderError(
+                    f"{folder.path} holds a run of another search file; choose another --out"
+                )
+            raise RunFolderError(
+                f"{folder.path} already exists; continue it with `evoskill resume {folder.path}` "
+                "or choose another --out"
+            )
+        folder.path.mkdir(parents=True)
+        write_atomic(folder.search_file, search_file.read_bytes())
+        info = {"format": RUN_FORMAT, "version": RUN_VERSION, **info, "search_sha256": sha256_file(folder.search_file)}
+        write_atomic(folder.run_file, json.dumps(info, indent=1, sort_keys=True) + "\n")
+        write_atomic(folder.evaluations_file, _csv_text([EVALUATION_COLUMNS]))
+        return folder
+
+    # -- reading --------------------------------------------------------------------------
+    def info(self) -> dict:
+        """run.json, checked against the frozen search file."""
+        if not self.run_file.exists():
+            raise RunFolderError(f"{self.path} is not a run folder (no run.json)")
+        try:
+            info = json.loads(self.run_file.read_text())
+        except ValueError as error:
+            raise RunFolderError(f"{self.run_file} is not valid JSON: {error}") from None
+        if info.get("format") != RUN_FORMAT or info.get("version") != RUN_VERSION:
+            raise RunFolderError(f"{self.run_file} is not a version {RUN_VERSION} evoskill run description")
+        if not self.search_file.exists() or sha256_file(self.search_file) != info["search_sha256"]:
+            raise RunFolderError(f"{self.search_file} is missing or was changed since the run started")
+        return info
+
+    def spec(self) -> SearchSpec:
+        """The frozen search file with the run's dataset, groups and command-line overrides."""
+        info = self.info()
+        spec = parse_search(self.search_file)
+        spec = replace(
+            spec, name=info["name"], dataset=info["dataset"],
+            genome=replace(spec.genome, groups=tuple(info["groups"])),
+        )
+        return with_overrides(spec, **info["overrides"])
+
+    def dataset(self) -> Dataset:
+        return load_dataset(self.info()["dataset"])
+
+    def checkpoint(self) -> tuple[dict, str | None]:
+        """(body, note) of the latest usable checkpoint; checked against the frozen search file."""
+        info = self.info()
+        body, note = self.checkpoints.load()
+        if body.get("search_sha256") != info["search_sha256"]:
+            raise RunFolderError(f"the checkpoint in {self.path} belongs to a run of another search file")
+        return body, note
+
+    def evaluations(self) -> pd.DataFrame:
+        return _read_frame(self.evaluations_file)
+
+    def generations(self) -> pd.DataFrame:
+        return _read_frame(self.generations_file, GENERATION_COLUMNS)
+
+    def pareto(self) -> pd.DataFrame:
+        """The Pareto front of an nsga2 run (no rows for the other algorithms)."""
+        return _read_frame(self.pareto_file, EVALUATION_COLUMNS)
+
+    def best_score(self) -> Score | None:
+        """The best evaluation of the run so far (None before any candidate was scored)."""
+        body, _ = self.checkpoint()
+        if body["best"] is None:
+            return None
+        for generation, score in self.read_scores(body["evaluations"]["bytes"]):
+            if score.candidate.key() == body["best"]["key"]:
+                return score
+        raise RunFolderError(f"{self.evaluations_file} lacks the best candidate {body['best']['key']}")
+
+    def best(self) -> Candidate | None:
+        score = self.best_score()
+        return None if score is None else score.candidate
+
+    def read_scores(self, size: int) -> list[tuple[int, Score]]:
+        """(generation, Score) of the first ``size`` bytes of evaluations.csv."""
+        with open(self.evaluations_file, "rb") as file:
+            text = file.read(size).decode("utf-8")
+        return [(int(row["generation"]), score_from_row(row)) for row in csv.DictReader(io.StringIO(text))]
+
+    @contextmanager
+    def lock(self):
+        """Hold run.lock for the duration; a second process on the same run is refused."""
+        with open(self.path / "run.lock", "a") as file:
+            try:
+                fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RunFolderError(f"{self.path} is being run by another process") from None
+            yield
+
+    def is_running(self) -> bool:
+        lock = self.path / "run.lock"
+        if not lock.exists():
+            return False
+        with open(lock) as file:
+            try:
+                fcntl.flock(file, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            return False
+
+    # -- writing --------------------------------------------------------------------------
+    def append_evaluations(self, generation: int, scores: list[Score]) -> dict:
+        """Append one generation's evaluations (fsynced); the file's extent for the checkpoint."""
+        _, rows = table_rows(scores, METRICS)
+        with open(self.evaluations_file, "ab") as file:
+            file.write(_csv_text([str(generation), *row] for row in rows).encode("utf-8"))
+            file.flush()
+            os.fsync(file.fileno())
+        data = self.evaluations_file.read_bytes()
+        return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+    def truncate_evaluations(self, extent: dict) -> None:
+        """Drop rows appended after the checkpoint that recorded ``extent``; check the rest."""
+        with open(self.evaluations_file, "r+b") as file:
+            data = file.read(extent["bytes"])
+            if len(data) < extent["bytes"] or hashlib.sha256(data).hexdigest() != extent["sha256"]:
+                raise RunFolderError(f"{self.evaluations_file} does not match the checkpoint (damaged or edited)")
+            file.truncate(extent["bytes"])
+            os.fsync(file.fileno())
+
+    def write_generations(self, log: list[dict]) -> None:
+        write_atomic(self.generations_file, _csv_text([GENERATION_COLUMNS, *([row[c] for c in GENERATION_COLUMNS] for row in log)]))
+
+    def write_pareto(self, front: list[tuple[int, Score]]) -> None:
+        _, rows = table_rows([s for _, s in front], METRICS)
+        write_atomic(self.pareto_file, _csv_text([EVALUATION_COLUMNS, *([str(g), *r] for (g, _), r in zip(front, rows))]))
+
+
+def score_from_row(row: dict) -> Score:
+    """The Score of an evaluations.csv row (floats are written exactly, so they read back exactly)."""
+    states = row["states"]
+    candidate = Candidate(
+        groups=tuple(row["groups"].split("+")),
+        n_states=states if states == AUTO else int(states),
+        topology=row["topology"],
+        drop_threshold=float(row["drop_threshold"]),
+        drop_mode=row["drop_mode"],
+    )
+    return Score(
+        candidate,
+        float(row["fitness"]),
+        {m: float(row[m]) for m in METRICS if row[m] != ""},
+        int(row["fitted_states"]) if row["fitted_states"] else None,
+        int(row["rca_clusters"]) if row["rca_clusters"] else None,
+        float(row["seconds"]),
+        row["failure"] or None,
+    )
+
+
+def _csv_text(rows) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerows(rows)
+    return buffer.getvalue()
+
+
+def _read_frame(path: Path, columns=()) -> pd.DataFrame:
+    if not path.exists():
+        return pd.DataFrame(columns=list(columns))
+    return pd.read_csv(path, dtype={"states": str, "failure": str, "best_key": str},
+                       keep_default_na=False, na_values={c: [""] for c in (*METRICS, "fitted_states", "rca_clusters")},
+                       float_precision="round_trip")
