@@ -18,6 +18,7 @@ from evoskill.preprocess import Preprocessor
 
 from . import decode as decoding
 from . import dot, schema
+from .agreement import Agreement, agreement
 
 # Rejection rule of `classify` (evoskill.hmm.calibrate_threshold): accept a recording whose
 # per-sample log-likelihood is at most this many nats below the worst training recording's.
@@ -73,6 +74,21 @@ class Automaton:
 
     def decode(self, data: Dataset | Sequence[Recording]) -> decoding.Decoding:
         return decoding.decode(self, data)
+
+    def evaluate(self, data: Dataset | Sequence[Recording], tolerance: int | None = None) -> Agreement:
+        """Agreement of the decoded QS sequences with the recordings' reference labels
+        (evoskill.automaton.agreement); ``tolerance`` in samples defaults to ``min_dwell``."""
+        unlabelled = [r.name for r in decoding.recordings_of(data) if r.labels is None]
+        if unlabelled:
+            raise AutomatonError(
+                f"recording '{unlabelled[0]}' has no reference labels (the dataset's label column); "
+                "evaluate compares the QS sequences with them"
+            )
+        if self.preprocessor.average_repetitions:
+            raise AutomatonError(f"automaton '{self.name}' averages repetitions; its sequences have no labels")
+        decoded = self.decode(data)
+        tolerance = self.min_dwell if tolerance is None else tolerance
+        return agreement(decoded.states, decoded.labels, decoded.t, tolerance, self.n_states)
 
 
 def build(candidate: Candidate, dataset: Dataset, settings: Settings, provenance: dict | None = None) -> Automaton:
