@@ -15,6 +15,23 @@ def wiping_path() -> Path:
     return WIPING
 
 
+@pytest.fixture(scope="session")
+def wiping(wiping_path):
+    from evoskill.data import load_dataset
+
+    return load_dataset(wiping_path)
+
+
+@pytest.fixture(scope="session")
+def wiping_automaton(wiping):
+    """A small automaton of the wiping data (force + angular velocity, 3 ergodic states)."""
+    from evoskill.automaton import build
+    from evoskill.fitness import Candidate, Settings
+
+    provenance = {"search_sha256": "0" * 64, "seed": 0, "run": "wiping-test"}
+    return build(Candidate(("force", "angvel"), 3, "ergodic"), wiping, Settings(), provenance)
+
+
 # The suite runs on 2 shared cores: one BLAS thread per process avoids oversubscription.
 threadpool_limits(1)
 

@@ -1,25 +1,15 @@
 import subprocess
 import sys
 
-import pytest
-
-from evoskill.cli import automaton, main
-
-NOT_BUILT = {**automaton.COMMANDS}  # commands still answering "not built yet"
+from evoskill.cli import main
 
 
 def test_help_lists_every_subcommand():
     result = subprocess.run(
         [sys.executable, "-m", "evoskill.cli", "--help"], capture_output=True, text=True, check=True
     )
-    for command in ["simulate", "landscape", "run", "export", "decode", "report"]:
+    for command in ["simulate", "landscape", "run", "export", "decode", "classify", "evaluate", "report"]:
         assert command in result.stdout
-
-
-@pytest.mark.parametrize("command", sorted(NOT_BUILT))
-def test_commands_not_built_yet_say_so(command, capsys):
-    assert main([command]) == 2
-    assert "not built yet" in capsys.readouterr().err
 
 
 def test_bad_dataset_errors_are_printed_not_raised(tmp_path, capsys):

@@ -1,17 +1,6 @@
 import pytest
 
-from evoskill.automaton import build
 from evoskill.data import Dataset, load_dataset
-from evoskill.fitness import Candidate, Settings
-
-@pytest.fixture(scope="session")
-def wiping(wiping_path) -> Dataset:
-    return load_dataset(wiping_path)
-
-
-@pytest.fixture(scope="session")
-def wiping_automaton(wiping):
-    return build(Candidate(("force", "angvel"), 3, "ergodic"), wiping, Settings(), {"search_sha256": "0" * 64, "seed": 0, "run": "wiping-test"})
 
 
 @pytest.fixture(scope="session")

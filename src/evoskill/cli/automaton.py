@@ -1,16 +1,10 @@
-"""`evoskill decode`, `classify`, `evaluate` (automaton files) and `report` (to come)."""
+"""`evoskill decode`, `classify`, `evaluate` (automaton files) and `report` (a run folder)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 from collections import Counter
-
-from evoskill.cli._stub import add_stubs
-
-COMMANDS = {
-    "report": "write an HTML report of a run",
-}
 
 
 def add_commands(commands) -> None:
@@ -35,7 +29,11 @@ def add_commands(commands) -> None:
     evaluate.add_argument("--json", action="store_true", help="print the metrics as JSON")
     evaluate.set_defaults(handler=_evaluate)
 
-    add_stubs(commands, COMMANDS)
+    report = commands.add_parser("report", help="write an HTML report of a run")
+    report.add_argument("run", metavar="RUN", help="run folder (results/<run>)")
+    report.add_argument("-o", "--out", metavar="HTML", help="output page (default RUN/report.html)")
+    report.add_argument("--dataset", metavar="PATH", help="the training dataset, if it moved since the run")
+    report.set_defaults(handler=_report)
 
 
 def _decode(args: argparse.Namespace) -> int:
@@ -91,4 +89,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         f"  (precision {result.transition_precision:.4f}, recall {result.transition_recall:.4f})"
     )
     print(f"  states {result.n_states} ({result.n_states_used} used), labels {result.n_labels}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from evoskill.report import write_report
+
+    print(f"wrote {write_report(args.run, args.out, args.dataset)}")
     return 0
