@@ -1,10 +1,13 @@
-"""A small, fast search problem: four short recordings of the simulated Robonaut data."""
+"""A small, fast search problem (four short recordings of the simulated Robonaut data), and
+what a run folder decided."""
 
+import csv
 from dataclasses import replace
 from pathlib import Path
 from textwrap import dedent
 
 from evoskill.data import Dataset, load_dataset, write_dataset
+from evoskill.search.checkpoint import decode
 
 GROUPS = ("AF", "SF", "SM", "T")
 
@@ -56,10 +59,22 @@ max_samples = 500
 
 
 def write_search(folder: Path, algorithm: str = "ga", population: int = 6, generations: int = 4,
-                 name: str = "small.toml", extra: str = "") -> Path:
+                 name: str = "small.toml") -> Path:
     """A search file beside a small-robonaut dataset folder (written once per folder)."""
     if not (folder / "small-robonaut").exists():
         write_small_robonaut(folder / "small-robonaut")
     path = folder / name
-    path.write_text(dedent(SMALL_SEARCH.format(algorithm=algorithm, population=population, generations=generations)) + dedent(extra))
+    path.write_text(dedent(SMALL_SEARCH.format(algorithm=algorithm, population=population, generations=generations)))
     return path
+
+
+def read_csv(path: Path, drop=("seconds",)) -> list[dict]:
+    with open(path, newline="") as file:
+        return [{k: v for k, v in row.items() if k not in drop} for row in csv.DictReader(file)]
+
+
+def outcome(run: Path) -> tuple:
+    """Everything a run decides, without the wall-clock times."""
+    body = decode((run / "checkpoint.json").read_bytes(), run)
+    log = [{k: v for k, v in row.items() if k != "seconds"} for row in body["log"]]
+    return read_csv(run / "generations.csv"), read_csv(run / "evaluations.csv"), body["best"], log, body["finished"]

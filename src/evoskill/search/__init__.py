@@ -1,4 +1,4 @@
-"""Search: the search file, and (to come) genome encoding, engines and the run store."""
+"""Search: the search file, the genome and its engines, parallel evaluation, the run folder."""
 
 from evoskill.search.config import (GenomeSpace, LandscapeOptions, SearchOptions, SearchSpec,
                                     load_search, parse_search, with_overrides)

@@ -19,6 +19,7 @@ from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Score, Settings, evaluate
 
 Progress = Callable[[int, int], None]  # (done, total)
+CONNECT_TIMEOUT_S = 30  # waiting for a Dask scheduler
 
 
 def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -26,7 +27,7 @@ def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings)
     with threadpool_limits(1):
         try:
             score = evaluate(candidate, dataset, settings)
-        except Exception as error:
+        except Exception as error:  # a candidate that raises is a failed candidate, not a failed run
             return Score(candidate, 0.0, {}, None, None, 0.0, f"{type(error).__name__}: {error}")
     if not math.isfinite(score.fitness):
         return replace(score, fitness=0.0, failure=score.failure or "fitness is not finite")
@@ -74,7 +75,7 @@ class Evaluator:
         except ImportError as error:
             raise EvoskillError("backend dask needs Dask: pip install 'evoskill[dask]'") from error
         try:
-            self._client = Client(self.scheduler, timeout=30)
+            self._client = Client(self.scheduler, timeout=CONNECT_TIMEOUT_S)
         except OSError as error:
             raise EvoskillError(f"cannot reach the Dask scheduler at {self.scheduler}: {error}") from error
         self._dataset_future = self._client.scatter(self.dataset, broadcast=True)

@@ -235,6 +235,6 @@ def _csv_text(rows) -> str:
 def _read_frame(path: Path, columns=()) -> pd.DataFrame:
     if not path.exists():
         return pd.DataFrame(columns=list(columns))
+    numeric = (*METRICS, "fitted_states", "rca_clusters")
     return pd.read_csv(path, dtype={"states": str, "failure": str, "best_key": str},
-                       keep_default_na=False, na_values={c: [""] for c in (*METRICS, "fitted_states", "rca_clusters")},
-                       float_precision="round_trip")
+                       keep_default_na=False, na_values={c: [""] for c in numeric})

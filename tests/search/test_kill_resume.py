@@ -1,0 +1,97 @@
+"""The command as a user runs it, in a subprocess: SIGKILL at random moments, SIGTERM."""
+
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from search_helpers import outcome, write_search
+
+from evoskill.search.store import RunFolder
+
+POLL_S = 0.01
+TIMEOUT_S = 120
+
+
+def command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "evoskill.cli", *args, "--quiet"]
+
+
+def checkpoint_stamp(run: Path):
+    try:
+        stat = (run / "checkpoint.json").stat()
+    except FileNotFoundError:
+        return None
+    return stat.st_mtime_ns, stat.st_size, stat.st_ino
+
+
+def wait_for_checkpoints(process: subprocess.Popen, run: Path, count: int) -> bool:
+    """Wait until checkpoint.json has been (re)written ``count`` times; False if the process ended first."""
+    seen, stamp, deadline = 0, checkpoint_stamp(run), time.monotonic() + TIMEOUT_S
+    while seen < count:
+        if process.poll() is not None:
+            return False
+        assert time.monotonic() < deadline, "the search made no progress"
+        time.sleep(POLL_S)
+        new = checkpoint_stamp(run)
+        if new != stamp:
+            seen, stamp = seen + 1, new
+    return True
+
+
+@pytest.fixture(scope="module")
+def search(tmp_path_factory) -> Path:
+    return write_search(tmp_path_factory.mktemp("kill"), generations=6)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(search) -> tuple:
+    out = search.parent / "uninterrupted"
+    subprocess.run(command("run", str(search), "--out", str(out), "--workers", "1"), check=True, timeout=TIMEOUT_S)
+    return outcome(out)
+
+
+@pytest.mark.parametrize("workers, seed, max_kills", [(1, 11, 3), (2, 12, 2)])
+def test_killed_and_resumed_runs_end_as_the_uninterrupted_run(search, uninterrupted, workers, seed, max_kills):
+    rng = random.Random(seed)
+    out = search.parent / f"killed-{workers}"
+    args = command("run", str(search), "--out", str(out), "--workers", str(workers))
+    kills = 0
+    while kills < max_kills:
+        process = subprocess.Popen(args)
+        alive = wait_for_checkpoints(process, out, rng.randint(1, 2))
+        if alive:
+            time.sleep(rng.uniform(0.0, 0.4))  # usually in the middle of a generation's evaluations
+        if process.poll() is None:
+            process.kill()
+            kills += 1
+        process.wait(timeout=TIMEOUT_S)
+        args = command("resume", str(out), "--workers", str(workers))
+        if process.returncode == 0:
+            break
+    if kills == max_kills:
+        subprocess.run(args, check=True, timeout=TIMEOUT_S)
+    assert kills >= 2  # the search really was cut short, more than once
+    assert outcome(out) == uninterrupted
+
+
+def test_sigterm_finishes_the_checkpoint_and_says_how_to_resume(search, uninterrupted):
+    out = search.parent / "terminated"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "evoskill.cli", "run", str(search), "--out", str(out), "--workers", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert wait_for_checkpoints(process, out, 2)
+    assert RunFolder(out).is_running()
+    process.send_signal(signal.SIGTERM)
+    stdout, stderr = process.communicate(timeout=TIMEOUT_S)
+    assert process.returncode == 130, stderr
+    assert "stopped by SIGTERM" in stdout and f"evoskill resume {out}" in stdout
+    assert not RunFolder(out).is_running()
+    body, note = RunFolder(out).checkpoint()
+    assert note is None and body["finished"] is None and 1 <= body["generation"] < 6
+    subprocess.run(command("resume", str(out)), check=True, timeout=TIMEOUT_S)
+    assert outcome(out) == uninterrupted

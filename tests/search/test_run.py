@@ -1,0 +1,257 @@
+"""Search runs in this process: the run folder, resume, refusals, failures, limits, export."""
+
+import csv
+import json
+import shutil
+import sys
+import types
+from pathlib import Path
+
+import pytest
+from search_helpers import outcome, read_csv, write_search
+
+from evoskill.cli import main
+from evoskill.fitness import DEFAULT_WEIGHTS, Score
+from evoskill.search import parallel
+from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    """A folder with the small dataset and a GA search file (6 x 4)."""
+    root = tmp_path_factory.mktemp("runs")
+    write_search(root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def reference(folder) -> Path:
+    """The uninterrupted run with one worker."""
+    out = folder / "reference"
+    assert main(["run", str(folder / "small.toml"), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_a_run_writes_the_documented_folder(folder, reference):
+    assert (reference / "search.toml").read_bytes() == (folder / "small.toml").read_bytes()
+    generations, evaluations, best, _, finished = outcome(reference)
+    assert finished == "generations" and len(generations) == 4
+    with open(reference / "evaluations.csv") as file:
+        assert tuple(next(csv.reader(file))) == EVALUATION_COLUMNS
+    with open(reference / "generations.csv") as file:
+        assert tuple(next(csv.reader(file))) == GENERATION_COLUMNS
+    assert [int(g["evaluations"]) for g in generations] == [
+        sum(e["generation"] == g["generation"] for e in evaluations) for g in generations
+    ]
+    assert all(int(g["evaluations"]) + int(g["cache_hits"]) == 6 for g in generations)
+    assert sum(int(g["cache_hits"]) for g in generations) > 0  # the elite is never evaluated twice
+    assert len({e["key"] for e in evaluations}) == len(evaluations)
+    fitness = [float(e["fitness"]) for e in evaluations]
+    assert best["fitness"] == max(fitness) and float(generations[-1]["best_fitness"]) == max(fitness)
+    best_fitness = [float(g["best_fitness"]) for g in generations]
+    assert best_fitness == sorted(best_fitness)
+    assert (reference / "checkpoint.prev.json").exists() and (reference / "best" / "automaton.json").exists()
+    assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_two_workers_give_the_same_run(folder, reference):
+    out = folder / "two-workers"
+    assert main(["run", str(folder / "small.toml"), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    assert outcome(out) == outcome(reference)
+
+
+def test_rows_written_after_the_last_checkpoint_do_not_change_the_result(folder, reference, capsys):
+    out = folder / "rolled-back"
+    shutil.copytree(reference, out)
+    # As if killed after writing the last generation's rows but before its checkpoint:
+    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")
+    with open(out / "evaluations.csv", "a") as file:
+        file.write("3,bogus,row\n")
+    assert main(["resume", str(out)]) == 0
+    assert outcome(out) == outcome(reference)
+    assert "gen   4/4" in capsys.readouterr().out
+
+
+def test_a_truncated_latest_checkpoint_falls_back_to_the_previous_one(folder, reference, capsys):
+    out = folder / "truncated"
+    shutil.copytree(reference, out)
+    latest = out / "checkpoint.json"
+    latest.write_bytes(latest.read_bytes()[:100])
+    assert main(["resume", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "warning:" in printed and "not valid JSON" in printed and "checkpoint.prev.json" in printed
+    assert outcome(out) == outcome(reference)
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda text: "garbage", "not valid JSON"),
+        (lambda text: text.replace('"version": 1', '"version": 2'), "checkpoint version 2"),
+        (lambda text: text.replace('"elapsed": ', '"elapsed": 1'), "fails its checksum"),
+    ],
+)
+def test_damaged_checkpoints_are_refused_with_a_clear_message(folder, reference, tmp_path, capsys, damage, message):
+    out = tmp_path / "damaged"
+    shutil.copytree(reference, out)
+    for name in ("checkpoint.json", "checkpoint.prev.json"):
+        (out / name).write_text(damage((out / name).read_text()))
+    assert main(["resume", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("evoskill resume: error: no usable checkpoint") and message in err
+
+
+def test_an_existing_run_folder_is_never_overwritten(folder, reference, capsys):
+    before = outcome(reference)
+    assert main(["run", str(folder / "small.toml"), "--out", str(reference)]) == 1
+    assert "already exists" in capsys.readouterr().err
+    other = write_search(folder, generations=2, name="other.toml")
+    assert main(["run", str(other), "--out", str(reference)]) == 1
+    assert "another search file" in capsys.readouterr().err
+    assert outcome(reference) == before
+
+
+def test_a_run_folder_whose_search_file_changed_is_refused(folder, reference, tmp_path, capsys):
+    out = tmp_path / "edited"
+    shutil.copytree(reference, out)
+    (out / "search.toml").write_text((out / "search.toml").read_text().replace("seed = 3", "seed = 4"))
+    assert main(["resume", str(out)]) == 1
+    assert "was changed since the run started" in capsys.readouterr().err
+    # a checkpoint copied in from a run of another search file
+    other = write_search(tmp_path, generations=1, name="other.toml")
+    assert main(["run", str(other), "--out", str(tmp_path / "other-run"), "--quiet"]) == 0
+    shutil.copytree(reference, tmp_path / "mixed")
+    shutil.copy(tmp_path / "other-run" / "checkpoint.json", tmp_path / "mixed" / "checkpoint.json")
+    shutil.copy(tmp_path / "other-run" / "checkpoint.json", tmp_path / "mixed" / "checkpoint.prev.json")
+    assert main(["resume", str(tmp_path / "mixed")]) == 1
+    assert "another search file" in capsys.readouterr().err
+
+
+def test_a_finished_run_resumes_to_the_same_result(reference, capsys):
+    before = outcome(reference)
+    assert main(["resume", str(reference)]) == 0
+    assert outcome(reference) == before
+    assert "finished (generations)" in capsys.readouterr().out
+
+
+def test_failing_and_nan_candidates_are_recorded_and_the_search_goes_on(folder, monkeypatch):
+    real = parallel.evaluate
+
+    def flaky(candidate, dataset, settings):
+        if candidate.groups == ("AF",):
+            raise RuntimeError("boom")
+        if "T" in candidate.groups:
+            return Score(candidate, float("nan"), {}, None, None, 0.0)
+        return real(candidate, dataset, settings)
+
+    monkeypatch.setattr(parallel, "evaluate", flaky)
+    out = folder / "flaky"
+    assert main(["run", str(folder / "small.toml"), "--out", str(out), "--generations", "6", "--quiet"]) == 0
+    evaluations = read_csv(out / "evaluations.csv")
+    failures = {e["groups"]: e["failure"] for e in evaluations if e["failure"]}
+    assert failures.get("AF") == "RuntimeError: boom"
+    assert any("T" in g and f == "fitness is not finite" for g, f in failures.items())
+    assert all(float(e["fitness"]) == 0.0 for e in evaluations if e["failure"])
+    generations = read_csv(out / "generations.csv")
+    assert len(generations) == 6 and "T" not in generations[-1]["best_key"].split("|")[0].split("+")
+
+
+def test_the_time_limit_stops_after_the_generation_that_crosses_it(folder, capsys):
+    out = folder / "timed"
+    assert main(["run", str(folder / "small.toml"), "--out", str(out), "--time-limit", "0.001"]) == 0
+    printed = capsys.readouterr().out
+    generations, _, best, _, finished = outcome(out)
+    assert finished == "time limit" and len(generations) == 1 and best is not None
+    assert "finished (time limit) after 1 generation(s)" in printed
+    automaton = json.loads((out / "best" / "automaton.json").read_text())
+    assert (out / "best" / "automaton.dot").read_text().startswith("digraph")
+    assert best["key"].split("|")[0] == "+".join(automaton["candidate"]["groups"])
+
+
+def test_stagnation_ends_a_run_early(folder):
+    out = folder / "stagnant"
+    text = (folder / "small.toml").read_text().replace("generations = 4", "generations = 30\nstagnation = 2")
+    (folder / "stagnant.toml").write_text(text)
+    assert main(["run", str(folder / "stagnant.toml"), "--out", str(out), "--quiet"]) == 0
+    generations, _, _, _, finished = outcome(out)
+    assert finished == "stagnation" and len(generations) < 30
+    assert generations[-1]["best_key"] == generations[-3]["best_key"]
+
+
+def test_status_summarises_a_run(reference, capsys):
+    assert main(["status", str(reference)]) == 0
+    printed = capsys.readouterr().out
+    _, evaluations, best, _, _ = outcome(reference)
+    assert "small (ga, seed 3)" in printed and "finished (generations)" in printed
+    assert "generations  4/4" in printed and f"evaluations  {len(evaluations)} (0 failed)" in printed
+    assert best["key"] in printed
+
+
+def test_status_of_an_interrupted_run_says_how_to_resume(folder, reference, tmp_path, capsys):
+    out = tmp_path / "interrupted"
+    shutil.copytree(reference, out)
+    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")
+    assert main(["status", str(out)]) == 0
+    assert f"interrupted; continue with `evoskill resume {out}`" in capsys.readouterr().out
+
+
+def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, monkeypatch, capsys):
+    calls = []
+
+    class FakeAutomaton:
+        def save(self, path):
+            Path(path).write_text("{}")
+
+        def to_dot(self):
+            return "digraph fake {}\n"
+
+    def build(candidate, dataset, settings, provenance):
+        calls.append((candidate, dataset, settings, provenance))
+        return FakeAutomaton()
+
+    monkeypatch.setitem(sys.modules, "evoskill.automaton", types.SimpleNamespace(build=build))
+    out = tmp_path / "best.dot"
+    assert main(["export", str(reference), "--format", "dot", "-o", str(out)]) == 0
+    assert out.read_text() == "digraph fake {}\n" and f"to {out}" in capsys.readouterr().out
+    folder = RunFolder(reference)
+    candidate, dataset, settings, provenance = calls[0]
+    assert candidate == folder.best() and candidate.key() == outcome(reference)[2]["key"]
+    assert settings == folder.spec().settings() and dataset.name == "small-robonaut"
+    assert set(provenance) == {"search_sha256", "seed", "evoskill_version", "numpy_version", "run"}
+    assert provenance["seed"] == 3 and provenance["run"] == "reference"
+
+
+def test_export_of_a_folder_that_is_no_run_is_refused(tmp_path, capsys):
+    assert main(["export", str(tmp_path)]) == 1
+    assert "is not a run folder" in capsys.readouterr().err
+
+
+def test_the_run_folder_reader(reference):
+    folder = RunFolder(reference)
+    spec = folder.spec()
+    assert spec.name == "small" and spec.seed == 3 and spec.genome.groups == ("AF", "SF", "SM", "T")
+    evaluations, generations = folder.evaluations(), folder.generations()
+    assert list(evaluations.columns) == list(EVALUATION_COLUMNS) and list(generations.columns) == list(GENERATION_COLUMNS)
+    assert len(generations) == 4 and evaluations["fitness"].max() == folder.best_score().fitness
+    assert set(DEFAULT_WEIGHTS) <= set(evaluations.columns)
+    assert folder.pareto().empty
+
+
+@pytest.mark.parametrize("algorithm", ["nsga2", "pso"])
+def test_nsga2_and_pso_runs(folder, algorithm):
+    path = write_search(folder, algorithm=algorithm, generations=3, name=f"{algorithm}.toml")
+    out = folder / algorithm
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    generations, evaluations, best, _, finished = outcome(out)
+    assert finished == "generations" and len(generations) == 3
+    pareto = RunFolder(out).pareto()
+    if algorithm == "pso":
+        assert pareto.empty
+        return
+    assert len(pareto) >= 1 and list(pareto.columns) == list(EVALUATION_COLUMNS)
+    metrics = pareto[list(DEFAULT_WEIGHTS)].to_numpy()
+    others = RunFolder(out).evaluations()
+    others = others[others["failure"] == ""][list(DEFAULT_WEIGHTS)].to_numpy()
+    for point in metrics:  # nothing evaluated dominates a Pareto point
+        assert not any((row >= point).all() and (row > point).any() for row in others)
+    assert best["fitness"] == max(float(e["fitness"]) for e in evaluations)
