@@ -52,10 +52,11 @@ def test_load_then_save_writes_the_same_bytes(saved, tmp_path):
     assert again.read_bytes() == saved.read_bytes()
 
 
-def test_a_tied_symmetric_model_round_trips(tiny_robonaut, tmp_path):
-    automaton = build(Candidate(("SF", "SM", "T"), 3, "symmetric"), tiny_robonaut, Settings())
+def test_a_tied_symmetric_model_with_auto_states_round_trips(tiny_robonaut, tmp_path):
+    automaton = build(Candidate(("SF", "SM", "T"), "auto", "symmetric"), tiny_robonaut, Settings(max_states=3))
     automaton.save(tmp_path / "a.json")
     loaded = Automaton.load(tmp_path / "a.json")
+    assert loaded.candidate.n_states == "auto" and loaded.candidate.key() == automaton.candidate.key()
     assert loaded.model.topology_.emission_of.tolist() == [0, 1, 2, 1, 0]
     assert loaded.rate_hz == (10.0,)
     for decoded, stored in zip(loaded.decode(tiny_robonaut).states, automaton.sequences.values()):
@@ -93,6 +94,7 @@ def _edit(doc, dotted, value):
         ("training.sequences.0.states", [0, 3], r"training.sequences\[0\].states must hold state ids 0..2"),
         ("preprocess.scale", [1.0], r"preprocess: .*'scale' has 1 values for 6 columns"),
         ("score.fitness", "high", r"score.fitness must be a finite number"),
+        ("candidate.n_states", "many", r'candidate.n_states must be a positive integer or "auto", got \'many\''),
     ],
 )
 def test_load_rejects_a_malformed_document_naming_file_and_key(saved, tmp_path, dotted, value, message):

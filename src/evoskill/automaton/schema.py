@@ -10,10 +10,12 @@ from __future__ import annotations
 import json
 import math
 
+from pathlib import Path
+
 import numpy as np
 
 from evoskill.errors import AutomatonError, EvoskillError
-from evoskill.fitness import Candidate
+from evoskill.fitness import AUTO, Candidate
 from evoskill.hmm import GaussianHMM, make_topology
 from evoskill.preprocess import Preprocessor
 from evoskill.suggest import check_keys
@@ -96,7 +98,7 @@ def dumps(automaton) -> str:
 def read_document(path) -> dict:
     """Parse the JSON file at ``path`` and check its format and version."""
     try:
-        text = open(path, encoding="utf-8").read()
+        text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise AutomatonError(f"automaton file {path} does not exist") from None
     except (OSError, UnicodeDecodeError) as error:
@@ -156,7 +158,7 @@ def fields_from_document(doc: dict, where: str) -> dict:
         "fitness": _number(score["fitness"], where, "score.fitness"),
         "metrics": {str(k): _number(v, where, f"score.metrics.{k}") for k, v in _mapping(score["metrics"], where, "score.metrics").items()},
         "n_clusters": int(_number(score["n_clusters"], where, "score.n_clusters")),
-        "failure": score["failure"],
+        "failure": None if score["failure"] is None else _string(score["failure"], where, "score.failure"),
         "settings": _mapping(doc["settings"], where, "settings"),
         "provenance": _mapping(doc["provenance"], where, "provenance"),
     }
@@ -167,7 +169,14 @@ def _candidate(table, where: str) -> Candidate:
     groups = table["groups"]
     if not _strings(groups) or not groups:
         raise AutomatonError(f"{where}: candidate.groups must be a non-empty list of group names, got {groups!r}")
-    return Candidate(tuple(groups), table["n_states"], table["topology"], table["drop_threshold"], table["drop_mode"])
+    n_states = table["n_states"]
+    if n_states != AUTO and (isinstance(n_states, bool) or not isinstance(n_states, int) or n_states < 1):
+        raise AutomatonError(f"{where}: candidate.n_states must be a positive integer or \"{AUTO}\", got {n_states!r}")
+    return Candidate(
+        tuple(groups), n_states, _string(table["topology"], where, "candidate.topology"),
+        _number(table["drop_threshold"], where, "candidate.drop_threshold"),
+        _string(table["drop_mode"], where, "candidate.drop_mode"),
+    )
 
 
 def _groups(table, where: str) -> dict[str, tuple[str, ...]]:
