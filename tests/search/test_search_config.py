@@ -169,6 +169,28 @@ def test_command_line_overrides_are_validated(folder):
         with_overrides(spec, workers=0)
 
 
+def test_search_overrides_and_the_backend(folder):
+    spec = parse_search(write_search(folder, FULL))
+    assert (spec.backend, spec.scheduler) == ("loky", None)
+    changed = with_overrides(spec, population=8, generations=3, time_limit=1.5,
+                             backend="dask", scheduler="tcp://127.0.0.1:8786")
+    assert (changed.search.population, changed.search.generations, changed.search.time_limit) == (8, 3, 1.5)
+    assert (changed.backend, changed.scheduler) == ("dask", "tcp://127.0.0.1:8786")
+    assert changed.search.algorithm == "nsga2" and changed.search.stagnation == 4
+    for flags, message in [
+        ({"population": 1}, "--population must be an integer >= 2"),
+        ({"time_limit": 0}, "--time-limit must be > 0"),
+        ({"backend": "dusk"}, "did you mean 'dask'"),
+    ]:
+        with pytest.raises(SearchFileError, match=message):
+            with_overrides(spec, **flags)
+    dask = write_search(folder, FULL.replace("workers = 3", 'workers = 3\nbackend = "dask"'), name="dask.toml")
+    with pytest.raises(SearchFileError, match=r"backend dask needs scheduler"):
+        parse_search(dask)
+    with pytest.raises(SearchFileError, match=r"unknown key 'schedular'; did you mean 'scheduler'"):
+        parse_search(write_search(folder, FULL.replace("workers = 3", 'workers = 3\nschedular = "x"'), name="s.toml"))
+
+
 @pytest.mark.parametrize("name", ["robonaut-demo.toml", "wiping-circular.toml"])
 def test_the_shipped_search_files_parse(name):
     spec = parse_search(SEARCHES / name)
