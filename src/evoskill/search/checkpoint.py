@@ -59,9 +59,6 @@ class Checkpoints:
         self.latest, self.previous = latest, previous
         self._last: str | None = None  # text of the last checkpoint saved or loaded
 
-    def exists(self) -> bool:
-        return self.latest.exists() or self.previous.exists()
-
     def load(self) -> tuple[dict, str | None]:
         """(body, note): the latest valid checkpoint; the note says if it fell back to the previous one."""
         reasons = []
