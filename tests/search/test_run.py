@@ -221,6 +221,18 @@ def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, m
     assert provenance["seed"] == 3 and provenance["run"] == "reference"
 
 
+def test_a_failing_export_at_the_end_of_a_run_says_how_to_retry(folder, monkeypatch, capsys):
+    def build(candidate, dataset, settings, provenance):
+        raise AttributeError("broken")
+
+    monkeypatch.setitem(sys.modules, "evoskill.automaton", types.SimpleNamespace(build=build))
+    out = folder / "export-fails"
+    assert main(["run", str(folder / "small.toml"), "--out", str(out), "--generations", "1", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "the search finished" in err and "AttributeError: broken" in err and f"evoskill export {out}" in err
+    assert outcome(out)[4] == "generations"
+
+
 def test_export_of_a_folder_that_is_no_run_is_refused(tmp_path, capsys):
     assert main(["export", str(tmp_path)]) == 1
     assert "is not a run folder" in capsys.readouterr().err

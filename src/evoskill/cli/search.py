@@ -110,6 +110,7 @@ def _search(folder, args: argparse.Namespace, dataset=None) -> int:
 
 
 def _export_at_end(folder, console) -> None:
+    from evoskill.errors import EvoskillError
     from evoskill.search.export import FORMATS, default_path, export_best
 
     try:
@@ -117,6 +118,11 @@ def _export_at_end(folder, console) -> None:
     except ImportError:
         console.message("the automaton export is not available in this installation; skipped best/")
         return
+    except Exception as error:  # the run itself is complete and checkpointed: say how to retry
+        raise EvoskillError(
+            f"the search finished, but exporting its best automaton failed ({type(error).__name__}: {error}); "
+            f"retry with `evoskill export {folder.path}`"
+        ) from error
     console.message(f"wrote the best automaton to {folder.best_dir}/")
 
 
