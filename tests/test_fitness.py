@@ -32,7 +32,7 @@ def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):
     assert 0.0 < first.fitness <= 1.0
     assert set(first.metrics) == {
         "transition_sparsity", "symmetry", "determinacy", "likelihood", "consistency",
-        "recording_independence", "occupancy",
+        "recording_independence", "occupancy", "selection_coherence",
     }
     assert all(0.0 <= v <= 1.0 for v in first.metrics.values())
     assert first.n_states == 6 and first.n_clusters >= 1 and first.seconds > 0
@@ -92,3 +92,23 @@ def test_unreachable_chain_states_keep_stochastic_rows(small_robonaut):
     assert np.allclose(seg.model.transmat_.sum(axis=1), 1.0)
     score = evaluate(Candidate(("T",), 12, "left-right"), small_robonaut, Settings())
     assert score.failure is None or score.failure.startswith("degenerate: state")
+
+
+def test_selection_coherence_penalises_a_passenger_and_a_missing_group(small_robonaut):
+    # The simulated states live in SF, SM and T together; AF follows regimes of its own.
+    settings = Settings()
+    coherence = {
+        groups: evaluate(Candidate(groups, 6, "ergodic"), small_robonaut, settings).metrics["selection_coherence"]
+        for groups in [INFORMATIVE, (*INFORMATIVE, "AF"), ("SF", "SM")]
+    }
+    assert coherence[INFORMATIVE] > 0.5
+    assert coherence[(*INFORMATIVE, "AF")] < 0.5 * coherence[INFORMATIVE]
+    assert coherence[("SF", "SM")] < coherence[INFORMATIVE]
+
+
+def test_reference_groups_limit_what_the_selection_is_weighed_against(small_robonaut):
+    candidate = Candidate(("SF", "SM"), 6, "ergodic")
+    everything = evaluate(candidate, small_robonaut, Settings())
+    only_shoulder = evaluate(candidate, small_robonaut, Settings(reference_groups=("SF", "SM")))
+    # Left-out T is explained by the states and lowers the coherence; without T to weigh, it is high.
+    assert only_shoulder.metrics["selection_coherence"] > everything.metrics["selection_coherence"]

@@ -29,6 +29,7 @@ DEFAULT_WEIGHTS = {
     "consistency": 1.0,
     "recording_independence": 1.0,
     "occupancy": 1.0,
+    "selection_coherence": 1.0,
 }
 AUTO = "auto"
 
@@ -64,6 +65,9 @@ class Settings:
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
     max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
     folds: int = 2  # held-out likelihood: recordings split round-robin into folds
+    # Groups the selection coherence weighs the candidate's selection against: the groups the
+    # search may select (None: all of the dataset's groups).
+    reference_groups: tuple[str, ...] | None = None
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
 
 
@@ -112,6 +116,7 @@ class Segmentation:
     """The fitted pieces behind a score: what the automaton export and the landscape reuse."""
 
     features: Features
+    pipeline: Preprocessor  # fitted: replays the preprocessing on new recordings
     rca: RCA
     model: GaussianHMM
     states: np.ndarray  # Viterbi emission states, concatenated like features.X
@@ -144,7 +149,7 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     path = model.predict(features.X, features.lengths)
     gamma = model.predict_proba(features.X, features.lengths)
     states, indeterminate = qs.harden_posteriors(gamma, path, settings.level, settings.margin)
-    return Segmentation(features, rca, model, states, indeterminate)
+    return Segmentation(features, pipeline, rca, model, states, indeterminate)
 
 
 def _hmm(n_states: int, topology: str, seed: int, settings: Settings) -> GaussianHMM:
@@ -175,18 +180,28 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
     metrics = qs.QSMetrics.compute(
         sequences,
         n_states,
-        min_dwell=_min_dwell_samples(dataset, settings),
+        min_dwell=min_dwell_samples(dataset, settings),
         indeterminate_masks=qs.split(seg.indeterminate, lengths),
         likelihood_gain=heldout_gain(seg.features, fit_hmm, settings.folds, seg.model.covariance),
     ).as_dict()
+    gains = reference_gains(seg.states, candidate, dataset, settings)
+    metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
 
 
-def _min_dwell_samples(dataset: Dataset, settings: Settings) -> int:
+def min_dwell_samples(dataset: Dataset, settings: Settings) -> int:
     rates = [r.rate_hz for r in dataset.recordings if r.rate_hz]
     if not rates:  # no sampling rate known: one smoothing window
         return max(2, int(dataset.preprocess.get("smoothing_window", 5)))
     return max(2, int(round(settings.min_dwell_s * min(rates))))
+
+
+def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, settings: Settings) -> dict[str, float]:
+    """How well ``states`` explain each reference group (qs.group_gains on its features)."""
+    names = list(dict.fromkeys([*(settings.reference_groups or dataset.group_names), *candidate.groups]))
+    features = Preprocessor.for_groups(dataset, names, **settings.preprocess).fit_transform(dataset.recordings)
+    bounds = np.cumsum([0] + [len(dataset.groups[name]) for name in names])
+    return qs.group_gains(states, features.X, {name: slice(a, b) for name, a, b in zip(names, bounds, bounds[1:])})
 
 
 def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> float:

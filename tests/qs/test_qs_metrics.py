@@ -134,8 +134,8 @@ def test_determinacy_rejects_bad_masks(masks, message):
         qs.determinacy(masks)
 
 
-@pytest.mark.parametrize("gain, score", [(math.log(2), 0.5), (math.log(4), 0.75), (0.0, 0.0),
-                                         (-1.0, 0.0), (math.inf, 1.0)])
+@pytest.mark.parametrize("gain, score", [(0.0, 0.5), (math.log(3), 0.75), (-math.log(3), 0.25),
+                                         (math.inf, 1.0), (-math.inf, 0.0)])
 def test_likelihood_gain_score(gain, score):
     assert qs.likelihood_gain_score(gain) == pytest.approx(score)
 
@@ -229,7 +229,7 @@ def test_qs_metrics_holds_every_metric_and_combines():
     sequences = [CLEAN, JITTERY]
     masks = [np.zeros(CLEAN.size, bool), np.arange(JITTERY.size) < 7]
     metrics = qs.QSMetrics.compute(sequences, 4, min_dwell=3, indeterminate_masks=masks,
-                                   likelihood_gain=math.log(2))
+                                   likelihood_gain=0.0)
     values = metrics.as_dict()
     assert list(values) == [f.name for f in dataclasses.fields(qs.QSMetrics)]
     assert values["determinacy"] == pytest.approx(1 - 7 / 26)

@@ -97,7 +97,7 @@ def test_a_minimal_file_takes_every_default(folder):
     assert spec.genome.state_values() == (3, 4, 5, 6, 7, 8, AUTO)
     assert spec.genome.topologies == ("ergodic", "left-right", "symmetric")
     assert spec.landscape.sample is None and spec.landscape_space() == spec.genome
-    assert spec.settings() == Settings()
+    assert spec.settings() == Settings(reference_groups=tuple(dataset.groups))
 
 
 @pytest.mark.parametrize(

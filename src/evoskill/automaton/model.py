@@ -102,17 +102,15 @@ def build(candidate: Candidate, dataset: Dataset, settings: Settings, provenance
     except fitness.Degenerate as reason:
         raise AutomatonError(f"candidate {candidate.key()} gives no automaton: {reason}") from None
     score = fitness.score_segmentation(seg, candidate, dataset, settings)
-    # segment() fits its pipeline internally; fitting it again on the same data is deterministic.
-    preprocessor = Preprocessor.for_groups(dataset, candidate.groups, **settings.preprocess).fit(dataset.recordings)
     lengths = seg.features.lengths
     states = qs.split(seg.states, lengths)
-    min_dwell = fitness._min_dwell_samples(dataset, settings)
+    min_dwell = fitness.min_dwell_samples(dataset, settings)
     provenance = {**(provenance or {}), "dataset": dataset.name, "evoskill": __version__, "numpy": np.__version__}
     return Automaton(
         name=str(provenance.get("run") or candidate.key()),
         candidate=candidate,
         groups={g: tuple(dataset.groups[g]) for g in candidate.groups},
-        preprocessor=preprocessor,
+        preprocessor=seg.pipeline,
         rate_hz=tuple(sorted({r.rate_hz for r in dataset.recordings if r.rate_hz})),
         model=seg.model,
         state_names=tuple(f"S{i + 1}" for i in range(seg.model.n_states)),

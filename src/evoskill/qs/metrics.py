@@ -13,6 +13,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.special import expit
 from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.suggest import did_you_mean
@@ -80,16 +81,18 @@ def determinacy(indeterminate_masks) -> float:
 
 
 def likelihood_gain_score(gain_nats_per_sample_dim) -> float:
-    """``1 - exp(-g)`` for a held-out log-likelihood gain ``g > 0``, else 0.
+    """The logistic ``1 / (1 + exp(-g))`` of a held-out log-likelihood gain ``g``.
 
     ``g`` is the HMM's gain over a one-state Gaussian on the same features, in nats per
     sample per dimension (so subsets of different size compare); it is computed by the
-    evaluation.  A gain of 1 nat scores 0.63, 3 nats 0.95.
+    evaluation.  No gain scores 0.5, 1 nat 0.73, 3 nats 0.95; a loss of 1 nat 0.27.  The
+    score is soft below 0: with few recordings an HMM may generalise worse than one Gaussian
+    for every candidate, and the metric then still ranks them instead of vetoing all.
     """
     gain = float(gain_nats_per_sample_dim)
     if math.isnan(gain):
         raise ValueError("the likelihood gain is NaN")
-    return -math.expm1(-gain) if gain > 0 else 0.0
+    return float(expit(gain))
 
 
 def consistency(sequences, min_dwell) -> float:

@@ -151,6 +151,7 @@ class SearchSpec:
             rca={**base.rca, **self.rca},
             hmm={**base.hmm, **self.hmm},
             weights={**base.weights, **self.weights},
+            reference_groups=self.genome.groups,
             **self.scorer,
         )
 

@@ -1,0 +1,66 @@
+"""How well a segmentation explains each sensor group, and whether the selection agrees.
+
+The thesis chose sensor groups by hand (thesis 4.3): the groups whose clusters carry the task.
+Without labels, a segmentation can still say which groups it explains. A group that the states
+explain as well as the best explained group belongs to the skill; a group they hardly explain
+does not. A good candidate selects exactly the groups its own states explain.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import check_states
+
+#: Variance floor of the state-conditional Gaussians (features are z-scored: variance 1).
+VARIANCE_FLOOR = 1e-3
+
+
+def group_gains(states, X, groups: dict[str, slice | list[int]]) -> dict[str, float]:
+    """Per group, the log-likelihood gain of state-conditional Gaussians over one Gaussian.
+
+    For the columns ``d`` of a group, with state frequencies ``pi_q`` and maximum-likelihood
+    variances ``s2_d`` (all samples) and ``s2_qd`` (samples of state q), the in-sample gain of
+    diagonal Gaussians per sample and per dimension is
+
+        G = 1 / (2 |g|) * sum_d [ log s2_d - sum_q pi_q log s2_qd ]      (nats, >= 0)
+
+    the mean log variance reduction: 0 when the states say nothing about the group's values.
+    Variances are floored at ``VARIANCE_FLOOR``.
+    """
+    states = check_states(states)
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[0] != states.size:
+        raise ValueError(f"X must have shape ({states.size}, n_features), got {X.shape}")
+    labels, index = np.unique(states, return_inverse=True)
+    one_hot = np.zeros((states.size, labels.size))
+    one_hot[np.arange(states.size), index] = 1.0
+    counts = one_hot.sum(axis=0)
+    means = (one_hot.T @ X) / counts[:, None]
+    variances = (one_hot.T @ X**2) / counts[:, None] - means**2
+    log_within = (counts / states.size) @ np.log(np.maximum(variances, VARIANCE_FLOOR))
+    log_total = np.log(np.maximum(X.var(axis=0), VARIANCE_FLOOR))
+    per_column = 0.5 * np.maximum(log_total - log_within, 0.0)
+    return {name: float(per_column[columns].mean()) for name, columns in groups.items()}
+
+
+def selection_coherence(gains: dict[str, float], selected) -> float:
+    """Does the selection hold exactly the groups the states explain?  In [0, 1].
+
+    With ``r_g = G_g / max_h G_h`` (each group's gain relative to the best explained group),
+
+        coherence = min( min_{g selected} r_g ,  min_{g left out} (1 - r_g) )
+
+    1 when every selected group is explained as well as the best and the left-out groups not
+    at all; low when a selected group is a passenger the states do not explain, or when a
+    left-out group is explained nearly as well as the selected ones (it belongs to the skill).
+    """
+    selected = set(selected)
+    unknown = selected - set(gains)
+    if unknown:
+        raise ValueError(f"selected groups {sorted(unknown)} have no gain")
+    best = max(gains.values())
+    if not best > 0:
+        return 0.0
+    ratios = {name: min(max(gain / best, 0.0), 1.0) for name, gain in gains.items()}
+    return float(min(ratios[name] if name in selected else 1.0 - ratios[name] for name in ratios))
