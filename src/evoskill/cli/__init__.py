@@ -32,4 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     except EvoskillError as error:
         print(f"evoskill {args.command}: error: {error}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # before a command's own handling starts, e.g. while loading data
+        print(f"evoskill {args.command}: interrupted", file=sys.stderr)
+        return 130
 
