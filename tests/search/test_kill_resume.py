@@ -13,7 +13,7 @@ from search_helpers import outcome, write_search
 from evoskill.search.store import RunFolder
 
 POLL_S = 0.01
-TIMEOUT_S = 120
+TIMEOUT_S = 600  # a hang guard only: generous, CI machines are shared
 
 
 def command(*args: str) -> list[str]:
