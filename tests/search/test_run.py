@@ -267,3 +267,17 @@ def test_nsga2_and_pso_runs(folder, algorithm):
     for point in metrics:  # nothing evaluated dominates a Pareto point
         assert not any((row >= point).all() and (row > point).any() for row in others)
     assert best["fitness"] == max(float(e["fitness"]) for e in evaluations)
+
+
+def test_the_runs_exported_automaton_replays_its_best_evaluation(reference):
+    from evoskill.automaton import Automaton
+
+    folder = RunFolder(reference)
+    automaton = Automaton.load(reference / "best" / "automaton.json")
+    best = folder.best_score()
+    assert automaton.candidate == best.candidate
+    assert automaton.fitness == pytest.approx(best.fitness, rel=1e-12) and automaton.metrics == pytest.approx(best.metrics)
+    decoded = automaton.decode(folder.dataset())
+    assert decoded.keys == list(automaton.sequences)
+    for key, states in zip(decoded.keys, decoded.states):
+        assert states.tolist() == automaton.sequences[key].tolist()
