@@ -217,7 +217,7 @@ def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, m
     candidate, dataset, settings, provenance = calls[0]
     assert candidate == folder.best() and candidate.key() == outcome(reference)[2]["key"]
     assert settings == folder.spec().settings() and dataset.name == "small-robonaut"
-    assert set(provenance) == {"search_sha256", "seed", "evoskill_version", "numpy_version", "run"}
+    assert set(provenance) == {"search_sha256", "seed", "run"}
     assert provenance["seed"] == 3 and provenance["run"] == "reference"
 
 

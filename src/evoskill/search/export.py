@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from evoskill import __version__
 from evoskill.atomic import write_atomic
 from evoskill.search.store import RunFolder, RunFolderError
 
@@ -14,12 +11,11 @@ FORMATS = ("json", "dot")
 
 
 def provenance(folder: RunFolder) -> dict:
+    """Where the automaton comes from; evoskill.automaton.build adds the library versions."""
     info = folder.info()
     return {
         "search_sha256": info["search_sha256"],
         "seed": folder.spec().seed,
-        "evoskill_version": __version__,
-        "numpy_version": np.__version__,
         "run": folder.path.resolve().name,
     }
 
