@@ -1,8 +1,9 @@
 """Parallel evaluation of candidates: local loky processes or a Dask distributed cluster.
 
-Each worker process evaluates with one BLAS thread: the workers already fill the cores.
-``evaluate`` is pure, so the scores do not depend on the backend or the number of workers;
-they come back in the candidates' order.
+Each worker process evaluates with one BLAS thread: the workers already fill the cores. The
+dataset and settings reach each worker once, when it starts (a loky initializer, or a Dask
+broadcast); a task carries only its candidate. ``evaluate`` is pure, so the scores do not
+depend on the backend or the number of workers; they come back in the candidates' order.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
-from joblib import Parallel, delayed
+from joblib.externals.loky import ProcessPoolExecutor
+from joblib.externals.loky.process_executor import BrokenProcessPool
 from threadpoolctl import threadpool_limits
 
 from evoskill.data import Dataset
@@ -34,6 +36,18 @@ def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings)
     return score
 
 
+_installed: tuple[Dataset, Settings] | None = None  # a local worker's dataset and settings
+
+
+def _install(dataset: Dataset, settings: Settings) -> None:
+    global _installed
+    _installed = dataset, settings
+
+
+def _evaluate_installed(candidate: Candidate) -> Score:
+    return evaluate_guarded(candidate, *_installed)
+
+
 class Evaluator:
     """Evaluates batches of candidates on one dataset; open it once per run (``with``)."""
 
@@ -43,17 +57,23 @@ class Evaluator:
             raise EvoskillError(f"unknown backend {backend!r} (expected loky or dask)")
         self.dataset, self.settings, self.workers = dataset, settings, workers
         self.backend, self.scheduler = backend, scheduler
-        self._client = self._dataset_future = None
+        self._client = self._dataset_future = self._pool = None
 
     def __enter__(self) -> Evaluator:
         if self.backend == "dask":
             self._connect()
+        elif self.workers > 1:
+            self._pool = ProcessPoolExecutor(self.workers, initializer=_install,
+                                             initargs=(self.dataset, self.settings))
         return self
 
     def __exit__(self, *exc) -> None:
         if self._client is not None:
             self._client.close()
             self._client = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=exc[0] is None, kill_workers=exc[0] is not None)
+            self._pool = None
 
     def map(self, candidates: Sequence[Candidate], progress: Progress | None = None) -> list[Score]:
         """Scores of ``candidates`` in their order; ``progress(done, total)`` after each one."""
@@ -61,13 +81,27 @@ class Evaluator:
             return []
         if self.backend == "dask":
             return self._map_dask(candidates, progress)
-        tasks = (delayed(evaluate_guarded)(c, self.dataset, self.settings) for c in candidates)
+        if self._pool is None:
+            results = (evaluate_guarded(c, self.dataset, self.settings) for c in candidates)
+        else:
+            results = self._map_local(candidates)
         scores = []
-        for score in Parallel(n_jobs=self.workers, backend="loky", return_as="generator")(tasks):
+        for score in results:
             scores.append(score)
             if progress is not None:
                 progress(len(scores), len(candidates))
         return scores
+
+    def _map_local(self, candidates: Sequence[Candidate]):
+        futures = [self._pool.submit(_evaluate_installed, c) for c in candidates]
+        try:
+            for future in futures:
+                yield future.result()
+        except BrokenProcessPool as error:
+            raise EvoskillError(f"a worker process died (out of memory?): {error}") from error
+        finally:
+            for future in futures:
+                future.cancel()
 
     def _connect(self) -> None:
         try:
