@@ -134,6 +134,36 @@ def test_a_finished_run_resumes_to_the_same_result(reference, capsys):
     assert "finished (generations)" in capsys.readouterr().out
 
 
+def test_raising_the_limits_on_resume_continues_as_if_the_run_had_them_from_the_start(folder, reference, tmp_path):
+    longer = tmp_path / "longer"
+    assert main(["run", str(folder / "small.toml"), "--out", str(longer), "--generations", "7", "--quiet"]) == 0
+    extended = tmp_path / "extended"
+    shutil.copytree(reference, extended)
+    assert main(["resume", str(extended), "--generations", "7", "--quiet"]) == 0
+    assert outcome(extended) == outcome(longer)
+    assert RunFolder(extended).spec().search.generations == 7  # kept for later resumes and status
+    assert main(["resume", str(extended), "--quiet"]) == 0
+    assert outcome(extended) == outcome(longer)
+
+
+def test_lowering_the_generations_on_resume_finishes_the_run_at_once(folder, reference, tmp_path):
+    out = tmp_path / "interrupted"
+    shutil.copytree(reference, out)
+    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")  # 3 of 4 generations done
+    assert main(["resume", str(out), "--generations", "2", "--quiet"]) == 0
+    generations, _, best, _, finished = outcome(out)
+    assert finished == "generations" and len(generations) == 3 and best is not None
+
+
+def test_invalid_limits_on_resume_change_nothing(reference, tmp_path, capsys):
+    out = tmp_path / "copy"
+    shutil.copytree(reference, out)
+    before = (out / "run.json").read_bytes()
+    assert main(["resume", str(out), "--stagnation", "0"]) == 1
+    assert "--stagnation must be an integer >= 1" in capsys.readouterr().err
+    assert (out / "run.json").read_bytes() == before
+
+
 def test_failing_and_nan_candidates_are_recorded_and_the_search_goes_on(folder, monkeypatch):
     real = parallel.evaluate
 
@@ -176,6 +206,10 @@ def test_stagnation_ends_a_run_early(folder):
     generations, _, _, _, finished = outcome(out)
     assert finished == "stagnation" and len(generations) < 30
     assert generations[-1]["best_key"] == generations[-3]["best_key"]
+    assert main(["resume", str(out), "--stagnation", "4", "--quiet"]) == 0
+    more, _, _, _, finished = outcome(out)
+    assert more[:len(generations)] == generations and len(more) >= len(generations) + 2
+    assert finished in ("stagnation", "generations")
 
 
 def test_status_summarises_a_run(reference, capsys):

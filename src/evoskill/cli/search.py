@@ -21,14 +21,17 @@ def add_commands(commands) -> None:
     run.add_argument("--out", metavar="RUN_DIR", help="run folder (default results/<search name>)")
     run.add_argument("--seed", type=int, metavar="N", help="run seed")
     run.add_argument("--population", type=int, metavar="N", help="population size")
-    run.add_argument("--generations", type=int, metavar="N", help="number of generations")
-    run.add_argument("--time-limit", type=float, metavar="SECONDS",
-                     help="stop after the generation that crosses this many seconds")
+    _add_limit_options(run)
     _add_session_options(run)
     run.set_defaults(handler=_run)
 
-    resume = commands.add_parser("resume", help=COMMANDS["resume"])
+    resume = commands.add_parser(
+        "resume", help=COMMANDS["resume"],
+        description="Continue a run from its latest usable checkpoint. New limits are kept in the run "
+                    "folder; raising them continues a finished run exactly as if it had been started with them.",
+    )
     resume.add_argument("run_dir", metavar="RUN_DIR")
+    _add_limit_options(resume)
     _add_session_options(resume)
     resume.set_defaults(handler=_resume)
 
@@ -41,6 +44,23 @@ def add_commands(commands) -> None:
     export.add_argument("--format", choices=("json", "dot"), default="json", help="output format (default json)")
     export.add_argument("-o", "--output", metavar="FILE", help="output file (default RUN_DIR/best/automaton.FORMAT)")
     export.set_defaults(handler=_export)
+
+
+def _add_limit_options(parser: argparse.ArgumentParser) -> None:
+    """When a run stops; the file's values unless given."""
+    parser.add_argument("--generations", type=int, metavar="N", help="number of generations")
+    parser.add_argument("--time-limit", type=float, metavar="SECONDS",
+                        help="stop after the generation that crosses this many seconds (summed over sessions)")
+    parser.add_argument("--stagnation", type=int, metavar="N",
+                        help="stop after this many generations without improvement")
+
+
+def _limits(args: argparse.Namespace) -> dict:
+    return {
+        key: value for key, value in (
+            ("generations", args.generations), ("time_limit", args.time_limit), ("stagnation", args.stagnation),
+        ) if value is not None
+    }
 
 
 def _add_session_options(parser: argparse.ArgumentParser) -> None:
@@ -58,11 +78,10 @@ def _run(args: argparse.Namespace) -> int:
     spec, dataset = load_search(args.search_file, args.dataset)
     overrides = {
         key: value for key, value in (
-            ("seed", args.seed), ("population", args.population), ("generations", args.generations),
-            ("time_limit", args.time_limit), ("workers", args.workers), ("backend", args.backend),
-            ("scheduler", args.scheduler),
+            ("seed", args.seed), ("population", args.population), ("workers", args.workers),
+            ("backend", args.backend), ("scheduler", args.scheduler),
         ) if value is not None
-    }
+    } | _limits(args)
     spec = with_overrides(spec, **overrides)  # validated before the folder is made
     out = Path(args.out) if args.out else Path("results") / spec.name
     folder = create(spec, Path(args.search_file), out, overrides)
@@ -72,7 +91,12 @@ def _run(args: argparse.Namespace) -> int:
 def _resume(args: argparse.Namespace) -> int:
     from evoskill.search.store import RunFolder
 
-    return _search(RunFolder(args.run_dir), args)
+    folder = RunFolder(args.run_dir)
+    limits = _limits(args)
+    if limits:
+        with folder.lock():  # not while another process runs it
+            folder.update_overrides(limits)
+    return _search(folder, args)
 
 
 def _search(folder, args: argparse.Namespace, dataset=None) -> int:

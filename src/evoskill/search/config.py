@@ -218,6 +218,7 @@ def with_overrides(
     population: int | None = None,
     generations: int | None = None,
     time_limit: float | None = None,
+    stagnation: int | None = None,
     sample: int | None = None,
     landscape_states: tuple[int, int] | None = None,
 ) -> SearchSpec:
@@ -237,6 +238,8 @@ def with_overrides(
         search = replace(search, generations=_integer(generations, "--generations", where, low=1))
     if time_limit is not None:
         search = replace(search, time_limit=_positive(time_limit, "--time-limit", where))
+    if stagnation is not None:
+        search = replace(search, stagnation=_integer(stagnation, "--stagnation", where, low=1))
     spec = replace(spec, search=search)
     landscape = spec.landscape
     if sample is not None:

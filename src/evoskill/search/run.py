@@ -96,6 +96,7 @@ class Search:
         """Run generations until the run finishes; SIGINT/SIGTERM raise Stopped between checkpoints."""
         with self.folder.lock(), StopSignals() as signals:
             self._load()
+            self._apply_limits(signals)
             with Evaluator(self.dataset, self.spec.settings(), workers, backend, scheduler) as evaluator:
                 while self.state.finished is None:
                     self._generation(evaluator, signals)
@@ -112,6 +113,21 @@ class Search:
         self.rng.bit_generator.state = self.state.rng
         self.folder.truncate_evaluations(self.state.evaluations)
         self.cache = {s.candidate.key(): (g, s) for g, s in self.folder.read_scores(self.state.evaluations["bytes"])}
+
+    def _apply_limits(self, signals: StopSignals) -> None:
+        """Limits changed since the checkpoint: reopen a finished run, or finish one now.
+
+        The engine and generator are checkpointed after ``tell``, so asking them for the next
+        population here gives the population an uninterrupted run with these limits would have had.
+        """
+        state = self.state
+        finished = self._finished()
+        if (finished is None) == (state.finished is None):
+            return
+        state.finished = finished
+        state.population = [] if finished else [list(g) for g in self.engine.ask(self.rng)]
+        state.engine, state.rng = self.engine.state(), self.rng.bit_generator.state
+        self._save(signals, state.generation - 1, [])
 
     def _generation(self, evaluator: Evaluator, signals: StopSignals) -> None:
         state, options = self.state, self.spec.search
@@ -143,15 +159,20 @@ class Search:
         state.population = [] if state.finished else [list(g) for g in self.engine.ask(self.rng)]
         state.engine, state.rng = self.engine.state(), self.rng.bit_generator.state
 
+        self._save(signals, row["generation"], fresh)
+        self.console.generation_finished(row, options.generations)
+
+    def _save(self, signals: StopSignals, generation: int, fresh: list[Score]) -> None:
+        """Append ``fresh`` to evaluations.csv, rewrite the logs, then the checkpoint: never cut short."""
+        state = self.state
         with signals.deferred():
-            state.evaluations = self.folder.append_evaluations(row["generation"], fresh)
+            state.evaluations = self.folder.append_evaluations(generation, fresh)
             self.folder.write_generations(state.log)
-            if options.algorithm == "nsga2":
+            if self.spec.search.algorithm == "nsga2":
                 front = pareto_front([s for _, s in self.cache.values()], objectives(self.spec))
                 generation_of = {s.candidate.key(): g for g, s in self.cache.values()}
                 self.folder.write_pareto([(generation_of[s.candidate.key()], s) for s in front])
             self.folder.checkpoints.save(asdict(state))
-        self.console.generation_finished(row, options.generations)
 
     def _update_best(self, fresh: list[Score]) -> bool:
         """Best = highest fitness, ties to the smaller key; True if it changed."""

@@ -115,6 +115,13 @@ class RunFolder:
         )
         return with_overrides(spec, **info["overrides"])
 
+    def update_overrides(self, changes: dict) -> None:
+        """Replace command-line overrides in run.json (new limits given to ``resume``)."""
+        info = self.info()
+        info["overrides"] = {**info["overrides"], **changes}
+        with_overrides(self.spec(), **changes)  # validated before anything is written
+        write_atomic(self.run_file, json.dumps(info, indent=1, sort_keys=True) + "\n")
+
     def dataset(self) -> Dataset:
         return load_dataset(self.info()["dataset"])
 
