@@ -1,5 +1,6 @@
 """The command as a user runs it, in a subprocess: SIGKILL at random moments, SIGTERM."""
 
+import os
 import random
 import signal
 import subprocess
@@ -78,18 +79,25 @@ def test_killed_and_resumed_runs_end_as_the_uninterrupted_run(search, uninterrup
     assert outcome(out) == uninterrupted
 
 
-def test_sigterm_finishes_the_checkpoint_and_says_how_to_resume(search, uninterrupted):
-    out = search.parent / "terminated"
+@pytest.mark.parametrize("workers, signum, to_group", [
+    (1, signal.SIGTERM, False), (2, signal.SIGTERM, False), (2, signal.SIGINT, True),  # last: Ctrl-C
+])
+def test_a_stop_signal_finishes_the_checkpoint_and_says_how_to_resume(search, uninterrupted, workers, signum, to_group):
+    out = search.parent / f"stopped-{workers}-{signum.name}"
     process = subprocess.Popen(
-        [sys.executable, "-m", "evoskill.cli", "run", str(search), "--out", str(out), "--workers", "1"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [sys.executable, "-m", "evoskill.cli", "run", str(search), "--out", str(out), "--workers", str(workers)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
     assert wait_for_checkpoints(process, out, 2)
     assert RunFolder(out).is_running()
-    process.send_signal(signal.SIGTERM)
+    if to_group:  # a terminal's Ctrl-C reaches the workers too
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
     stdout, stderr = process.communicate(timeout=TIMEOUT_S)
     assert process.returncode == 130, stderr
-    assert "stopped by SIGTERM" in stdout and f"evoskill resume {out}" in stdout
+    assert f"stopped by {signum.name}" in stdout and f"evoskill resume {out}" in stdout
+    assert "Traceback" not in stderr, stderr
     assert not RunFolder(out).is_running()
     body, note = RunFolder(out).checkpoint()
     assert note is None and body["finished"] is None and 1 <= body["generation"] < 6

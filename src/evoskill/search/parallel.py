@@ -9,6 +9,7 @@ depend on the backend or the number of workers; they come back in the candidates
 from __future__ import annotations
 
 import math
+import signal
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -40,7 +41,10 @@ _installed: tuple[Dataset, Settings] | None = None  # a local worker's dataset a
 
 
 def _install(dataset: Dataset, settings: Settings) -> None:
+    """A local worker's initializer. Ctrl-C reaches the whole process group: the main process
+    decides what it means (it stops the workers), so a worker ignores it."""
     global _installed
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _installed = dataset, settings
 
 
@@ -72,7 +76,7 @@ class Evaluator:
             self._client.close()
             self._client = None
         if self._pool is not None:
-            self._pool.shutdown(wait=exc[0] is None, kill_workers=exc[0] is not None)
+            self._pool.shutdown(kill_workers=exc[0] is not None)
             self._pool = None
 
     def map(self, candidates: Sequence[Candidate], progress: Progress | None = None) -> list[Score]:
@@ -99,9 +103,6 @@ class Evaluator:
                 yield future.result()
         except BrokenProcessPool as error:
             raise EvoskillError(f"a worker process died (out of memory?): {error}") from error
-        finally:
-            for future in futures:
-                future.cancel()
 
     def _connect(self) -> None:
         try:

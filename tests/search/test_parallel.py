@@ -1,0 +1,64 @@
+"""The local evaluator: worker processes that hold the dataset, stopped cleanly mid-batch."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from search_helpers import small_robonaut
+
+from evoskill.fitness import Candidate, Settings
+from evoskill.search.parallel import Evaluator, evaluate_guarded
+
+HANG_GUARD_S = 120  # only catches a hang; the batch itself takes seconds
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    return small_robonaut()
+
+
+def candidates() -> list[Candidate]:
+    subsets = [("SF",), ("SM",), ("T",), ("SF", "SM"), ("SM", "T"), ("SF", "T"), ("SF", "SM", "T"), ("AF", "T")]
+    return [Candidate(groups, n_states=3, topology="ergodic") for groups in subsets]
+
+
+def test_two_workers_return_the_in_process_scores_in_order(dataset):
+    settings = Settings()
+    with Evaluator(dataset, settings, workers=2) as evaluator:
+        pooled = evaluator.map(candidates())
+    expected = [evaluate_guarded(c, dataset, settings) for c in candidates()]
+    assert [s.candidate for s in pooled] == candidates()
+    assert [(s.fitness, s.metrics, s.failure) for s in pooled] == [(s.fitness, s.metrics, s.failure) for s in expected]
+
+
+CUT_SHORT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from search_helpers import small_robonaut
+from evoskill.fitness import Candidate, Settings
+from evoskill.search.parallel import Evaluator
+
+class Interrupt(BaseException):
+    pass
+
+def interrupt(done, total):
+    raise Interrupt
+
+candidates = [Candidate(g, n_states=3, topology="ergodic") for g in [("SF",), ("SM",), ("T",), ("AF",)] * 2]
+evaluator = Evaluator(small_robonaut(), Settings(), workers=2)
+try:
+    with evaluator:
+        evaluator.map(candidates, progress=interrupt)
+except Interrupt:
+    print("interrupted", evaluator._pool)
+"""
+
+
+def test_a_batch_cut_short_stops_its_workers_and_the_process_exits():
+    """As on Ctrl-C: an exception after the first score, with the rest still queued."""
+    tests = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", CUT_SHORT, str(tests)], capture_output=True, text=True,
+                          timeout=HANG_GUARD_S)
+    assert done.returncode == 0 and done.stdout == "interrupted None\n", done.stderr
+    assert "Traceback" not in done.stderr and "Exception" not in done.stderr, done.stderr
