@@ -3,7 +3,7 @@
 1. Evaluations per second with 1 and 2 loky workers on a seeded sample of the demo search's
    candidates (the pool is started and warmed before timing). Target: >= 1.7x from the second
    worker.
-2. Evaluations the GA needs to reach the landscape's best candidate, against exhaustive
+2. Evaluations the GA needs to reach the landscape's best fitness, against exhaustive
    enumeration of the same grid (target: at most a quarter of it). The landscape is computed
    here (every group subset at one state count and topology) or read from ``--landscape CSV``
    (a table written by ``evoskill landscape`` on builtin:robonaut; its grid is inferred from its
@@ -11,7 +11,7 @@
    seeding and its cache are the ones ``evoskill run`` uses, and the trajectory is the one a
    real run would take. Reported over several run seeds.
 
-    python benchmarks/bench_search.py [--landscape CSV] [--save-landscape CSV] [--seeds 10]
+    python benchmarks/bench_search.py [--landscape CSV] [--save-landscape CSV] [--seeds 10] [--sample 0]
 """
 
 from __future__ import annotations
@@ -69,8 +69,9 @@ def read_landscape(path: Path, groups: tuple[str, ...]) -> tuple[GenomeSpace, di
     return space, scores
 
 
-def evaluations_to_reach(space, scores: dict, target: str, seed: int, population: int, generations: int) -> int | None:
-    """Distinct candidates a GA run evaluates up to and including ``target`` (None: not reached)."""
+def evaluations_to_reach(space, scores: dict, targets: set[str], seed: int, population: int,
+                         generations: int) -> int | None:
+    """Distinct candidates a GA run evaluates up to and including one of ``targets`` (None: not reached)."""
     codec = GenomeCodec(space)
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
@@ -81,7 +82,7 @@ def evaluations_to_reach(space, scores: dict, target: str, seed: int, population
         for key in keys:
             if key not in seen:
                 seen.add(key)
-                if key == target:
+                if key in targets:
                     return len(seen)
         engine.tell(genomes, [scores[k] for k in keys])
         genomes = engine.ask(rng)
@@ -93,7 +94,8 @@ def main() -> None:
     parser.add_argument("--landscape", type=Path, help="landscape CSV of builtin:robonaut (default: compute one)")
     parser.add_argument("--save-landscape", type=Path, help="where to keep the computed landscape")
     parser.add_argument("--states", type=int, default=6, help="state count of the computed landscape (default 6)")
-    parser.add_argument("--sample", type=int, default=16, help="candidates timed per worker count (default 16)")
+    parser.add_argument("--sample", type=int, default=48,
+                        help="candidates timed per worker count (default 48; 0 skips the timing)")
     parser.add_argument("--seeds", type=int, default=10, help="GA run seeds (default 10)")
     parser.add_argument("--population", type=int, default=12, help="GA population (default 12)")
     parser.add_argument("--generations", type=int, default=40, help="GA generations at most (default 40)")
@@ -103,9 +105,10 @@ def main() -> None:
     print(f"dataset {dataset!r}; demo search: {spec.search.algorithm}, population {spec.search.population} "
           f"x {spec.search.generations} generations over {landscape.grid_size(spec.genome)} candidates")
 
-    rates = throughput(spec, dataset, args.sample)
-    print(f"evaluations/s on {args.sample} demo candidates: 1 worker {rates[1]:.3f}, 2 workers {rates[2]:.3f} "
-          f"(speed-up {rates[2] / rates[1]:.2f}x, target >= 1.7x)")
+    if args.sample:
+        rates = throughput(spec, dataset, args.sample)
+        print(f"evaluations/s on {args.sample} demo candidates: 1 worker {rates[1]:.3f}, 2 workers {rates[2]:.3f} "
+              f"(speed-up {rates[2] / rates[1]:.2f}x, target >= 1.7x)")
 
     if args.landscape:
         space, scores = read_landscape(args.landscape, spec.genome.groups)
@@ -119,15 +122,16 @@ def main() -> None:
         landscape.write_csv(table, out)
         space, scores = read_landscape(out, spec.genome.groups)
     best = landscape.ranked(list(scores.values()))[0]
+    targets = {key for key, score in scores.items() if score.fitness == best.fitness}  # ties: equally good
     size = landscape.grid_size(space)
-    print(f"landscape ({source}): {size} candidates; best {best.fitness:.4f} {best.candidate.key()}")
+    print(f"landscape ({source}): {size} candidates; best {best.fitness:.4f}: {', '.join(sorted(targets))}")
 
     reached = [
-        evaluations_to_reach(space, scores, best.candidate.key(), seed, args.population, args.generations)
+        evaluations_to_reach(space, scores, targets, seed, args.population, args.generations)
         for seed in range(args.seeds)
     ]
     found = [n for n in reached if n is not None]
-    print(f"GA (population {args.population}, at most {args.generations} generations), evaluations to reach the best, "
+    print(f"GA (population {args.population}, at most {args.generations} generations), evaluations to reach a best, "
           f"seeds 0-{args.seeds - 1}: {reached}")
     if found:
         median = statistics.median(found)
