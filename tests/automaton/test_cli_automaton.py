@@ -79,3 +79,20 @@ def test_evaluate_prints_every_metric(saved, wiping_path, capsys):
     out = capsys.readouterr().out
     for text in ["accuracy", "NMI", "ARI", "transition F1 (within 10 samples)", "states 3"]:
         assert text in out
+
+
+def test_classify_prefers_the_larger_margin_over_the_larger_raw_likelihood(wiping, wiping_automaton):
+    position = build(Candidate(("position",), 3, "ergodic"), wiping, Settings(), {"run": "position"})
+    one = Dataset(wiping.name, wiping.groups, wiping.recordings[:1], wiping.preprocess)
+    raw = classify([wiping_automaton, position], ["force", "position"], one)
+    higher, lower = sorted(["force", "position"], key=lambda name: -raw[name].iloc[0])
+    automata = {"force": wiping_automaton, "position": position}
+    # the higher raw score clears its threshold by 0.1 nats per sample, the lower one by 1
+    margins = {higher: 0.1, lower: 1.0}
+    moved = {
+        name: replace(automaton, classification={**automaton.classification,
+                                                  "threshold": raw[name].iloc[0] - margins[name]})
+        for name, automaton in automata.items()
+    }
+    table = classify([moved["force"], moved["position"]], ["force", "position"], one)
+    assert raw[higher].iloc[0] > raw[lower].iloc[0] and table["explained_by"].iloc[0] == lower
