@@ -1,4 +1,4 @@
-"""The command as a user runs it, in a subprocess: SIGKILL at random moments, SIGTERM."""
+"""The command as a user runs it, in a subprocess: SIGKILL at random moments, SIGTERM, Ctrl-C."""
 
 import os
 import random
