@@ -1,18 +1,15 @@
-import os
 from pathlib import Path
 
 import pytest
 from threadpoolctl import threadpool_limits
 
-SHARED_DATA = Path(os.environ.get("EVOSKILL_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
-WIPING = SHARED_DATA / "wiping-circular"
+from evoskill.data.builtin import shipped_path
 
 
 @pytest.fixture(scope="session")
 def wiping_path() -> Path:
-    if not (WIPING / "dataset.toml").is_file():
-        pytest.fail(f"the shared wiping dataset is missing at {WIPING}")
-    return WIPING
+    """The real wiping recordings shipped with evoskill (builtin:wiping-circular)."""
+    return shipped_path("wiping-circular")
 
 
 @pytest.fixture(scope="session")

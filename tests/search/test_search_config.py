@@ -198,7 +198,8 @@ def test_the_shipped_search_files_parse(name):
     assert spec.dataset.startswith("builtin:") or (Path(spec.dataset) / "dataset.toml").is_file()
 
 
-def test_the_wiping_search_ignores_symmetry():
-    spec = parse_search(SEARCHES / "wiping-circular.toml")
-    assert spec.dataset == str((SEARCHES.parents[1] / "shared" / "data" / "wiping-circular").resolve())
-    assert spec.settings().weights["symmetry"] == 0.0
+@pytest.mark.parametrize("name", ["robonaut-demo.toml", "wiping-circular.toml"])
+def test_the_shipped_search_files_use_built_in_data_and_the_default_scorer(name):
+    spec = parse_search(SEARCHES / name)
+    assert spec.dataset.startswith("builtin:")
+    assert spec.settings().weights == DEFAULT_WEIGHTS

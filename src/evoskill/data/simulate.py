@@ -46,7 +46,7 @@ import numpy as np
 import tomli_w
 from scipy.special import ndtr
 
-from evoskill.data.loader import assemble_recording, finish_dataset
+from evoskill.data.folder import assemble_recording, finish_dataset
 from evoskill.data.model import Dataset
 from evoskill.data.spec import preprocess_settings
 from evoskill.data.tables import Table

@@ -55,7 +55,7 @@ from pathlib import Path
 
 from evoskill.cluster import RCA
 from evoskill.data import Dataset, load_dataset
-from evoskill.data.loader import BUILTIN_PREFIX
+from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
 from evoskill.errors import SearchFileError
 from evoskill.fitness import AUTO, DEFAULT_WEIGHTS, Settings
