@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evoskill import landscape
+from evoskill.search import landscape
 from evoskill.data import load_dataset
 from evoskill.fitness import AUTO
 from evoskill.search import GenomeSpace, load_search

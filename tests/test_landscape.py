@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from evoskill import landscape
+from evoskill.search import landscape
 from evoskill.cli import main
 from evoskill.data import Dataset, load_dataset, write_dataset
 from evoskill.errors import EvoskillError

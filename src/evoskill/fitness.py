@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from evoskill import qs
+from evoskill.candidate import AUTO, Candidate
 from evoskill.cluster import RCA
 from evoskill.data import Dataset
 from evoskill.hmm import GaussianHMM
@@ -31,27 +32,6 @@ DEFAULT_WEIGHTS = {
     "occupancy": 1.0,
     "selection_coherence": 1.0,
 }
-AUTO = "auto"
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """What the search evolves: a group subset, the state count (or "auto") and the topology."""
-
-    groups: tuple[str, ...]
-    n_states: int | str = AUTO
-    topology: str = "ergodic"
-    drop_threshold: float = 2.0
-    drop_mode: str = "harsh"
-
-    def key(self) -> str:
-        """Canonical text of the candidate: cache key, seed material, CSV column."""
-        return (
-            f"{'+'.join(self.groups)}|states={self.n_states}|topology={self.topology}"
-            f"|drop={self.drop_threshold:g}/{self.drop_mode}"
-        )
-
-
 @dataclass(frozen=True)
 class Settings:
     """Everything besides the candidate that decides a score (from the search file)."""
@@ -59,7 +39,7 @@ class Settings:
     seed: int = 0
     preprocess: dict = field(default_factory=dict)  # overrides of the dataset's [preprocess]
     rca: dict = field(default_factory=lambda: {"max_clusters": 25, "max_samples": 3000})
-    hmm: dict = field(default_factory=lambda: {"covariance": "diag", "max_iter": 50, "tol": 1e-3})
+    hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3})  # covariance: the candidate's
     level: float = 0.5  # QS indeterminacy: posterior below level ...
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
@@ -144,7 +124,7 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     n_states = min(int(n_states), settings.max_states)
     if n_states < 2:
         raise Degenerate("one state")
-    model = _hmm(n_states, candidate.topology, seed, settings)
+    model = _hmm(n_states, candidate, seed, settings)
     model.fit(features.X, features.lengths, init_means=rca.centers_)
     path = model.predict(features.X, features.lengths)
     gamma = model.predict_proba(features.X, features.lengths)
@@ -152,8 +132,9 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     return Segmentation(features, pipeline, rca, model, states, indeterminate)
 
 
-def _hmm(n_states: int, topology: str, seed: int, settings: Settings) -> GaussianHMM:
-    return GaussianHMM(n_states, topology=topology, random_state=seed, **settings.hmm)
+def _hmm(n_states: int, candidate: Candidate, seed: int, settings: Settings) -> GaussianHMM:
+    return GaussianHMM(n_states, topology=candidate.topology, covariance=candidate.covariance,
+                       random_state=seed, **settings.hmm)
 
 
 def _evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -174,7 +155,7 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
         return _failed(candidate, f"degenerate: {reason}", n_states=n_states, n_clusters=n_clusters)
 
     def fit_hmm(X, lengths):
-        model = _hmm(n_states, candidate.topology, seg.model.random_state, settings)
+        model = _hmm(n_states, candidate, seg.model.random_state, settings)
         return model.fit(X, lengths, init_means=seg.rca.centers_)
 
     metrics = qs.QSMetrics.compute(

@@ -31,6 +31,7 @@ auto_states = false
 topologies = ["bakis", "cyclic"]
 drop_thresholds = [1.0, 3]
 drop_modes = ["soft", "harsh"]
+covariances = ["full", "diag"]
 
 [scorer]
 weights = { symmetry = 0.0, occupancy = 2.5 }
@@ -38,7 +39,6 @@ level = 0.6
 min_dwell_s = 0.25
 
 [hmm]
-covariance = "full"
 n_restarts = 3
 
 [rca]
@@ -84,7 +84,8 @@ def test_a_full_file_round_trips_into_settings(folder):
     assert settings.weights == {**DEFAULT_WEIGHTS, "symmetry": 0.0, "occupancy": 2.5}
     assert (settings.level, settings.min_dwell_s) == (0.6, 0.25)
     assert settings.margin == defaults.margin and settings.max_states == defaults.max_states
-    assert settings.hmm == {**defaults.hmm, "covariance": "full", "n_restarts": 3}
+    assert spec.genome.covariances == ("full", "diag")
+    assert settings.hmm == {**defaults.hmm, "n_restarts": 3}
     assert settings.rca == {**defaults.rca, "max_clusters": 10}
     assert settings.preprocess == {"smoothing_window": 3}
 
@@ -115,6 +116,9 @@ def test_a_minimal_file_takes_every_default(folder):
         ('dataset = "data"\n[scorer]\nweights = { symmetry = -1 }\n', ["[scorer] weights.symmetry", "must be >= 0"]),
         ('dataset = "data"\n[hmm]\ncovarance = "full"\n', ["[hmm]", "unknown key 'covarance'", "did you mean 'covariance'?"]),
         ('dataset = "data"\n[hmm]\nn_states = 4\n', ["[hmm] n_states cannot be set here", "[genome] states"]),
+        ('dataset = "data"\n[hmm]\ncovariance = "full"\n', ["[hmm] covariance cannot be set here", "[genome] covariances"]),
+        ('dataset = "data"\n[genome]\ncovariances = ["dig"]\n', ["[genome] covariances", "'dig'", "did you mean 'diag'?"]),
+        ('dataset = "data"\n[genome]\ncovariances = []\n', ["[genome] covariances must not be empty"]),
         ('dataset = "data"\n[rca]\nmax_cluster = 4\n', ["[rca]", "unknown key 'max_cluster'", "did you mean 'max_clusters'?"]),
         ('dataset = "data"\n[preprocess]\nunit_vector = []\n', ["[preprocess] unit_vector cannot be overridden"]),
         ('dataset = "data"\ngenome = 3\n', ["[genome] must be a table"]),

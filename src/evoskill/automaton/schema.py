@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from evoskill import candidate as candidates
+from evoskill.candidate import AUTO, Candidate
 from evoskill.errors import AutomatonError, EvoskillError
-from evoskill.fitness import AUTO, Candidate
 from evoskill.hmm import GaussianHMM, make_topology
 from evoskill.preprocess import Preprocessor
 from evoskill.suggest import check_keys
@@ -27,7 +28,9 @@ TOP_KEYS = (
     "format version name candidate groups preprocess rate_hz hmm states qs classification "
     "training score settings provenance"
 ).split()
-CANDIDATE_KEYS = "groups n_states topology drop_threshold drop_mode".split()
+CANDIDATE_KEYS = ["groups", *(g.name for g in candidates.GENES)]
+# Genes added after the first release, which older files lack: their value comes from the model.
+LATER_CANDIDATE_KEYS = {"covariance": "covariance"}  # candidate key -> hmm key
 HMM_KEYS = "n_states covariance n_mix topology min_covar emission_of startprob transmat weights means covars".split()
 QS_KEYS = "level margin min_dwell typical_visits".split()
 CLASSIFICATION_KEYS = "threshold quantile margin".split()
@@ -43,13 +46,7 @@ def to_document(automaton) -> dict:
         "format": FORMAT,
         "version": SCHEMA_VERSION,
         "name": automaton.name,
-        "candidate": {
-            "groups": list(automaton.candidate.groups),
-            "n_states": automaton.candidate.n_states,
-            "topology": automaton.candidate.topology,
-            "drop_threshold": automaton.candidate.drop_threshold,
-            "drop_mode": automaton.candidate.drop_mode,
-        },
+        "candidate": candidates.to_document(automaton.candidate),
         "groups": {name: list(columns) for name, columns in automaton.groups.items()},
         "preprocess": automaton.preprocessor.to_dict(),
         "rate_hz": list(automaton.rate_hz),
@@ -121,7 +118,7 @@ def read_document(path) -> dict:
 def fields_from_document(doc: dict, where: str) -> dict:
     """The Automaton's constructor arguments from a parsed document, every part validated."""
     _table(doc, TOP_KEYS, where, "")
-    candidate = _candidate(doc["candidate"], where)
+    candidate = _candidate(doc["candidate"], _table(doc["hmm"], HMM_KEYS, where, "hmm"), where)
     try:
         preprocessor = Preprocessor.from_dict(doc["preprocess"])
     except (EvoskillError, TypeError, ValueError) as error:
@@ -164,7 +161,9 @@ def fields_from_document(doc: dict, where: str) -> dict:
     }
 
 
-def _candidate(table, where: str) -> Candidate:
+def _candidate(table, hmm, where: str) -> Candidate:
+    if isinstance(table, dict):
+        table = {**{k: hmm.get(h) for k, h in LATER_CANDIDATE_KEYS.items()}, **table}
     table = _table(table, CANDIDATE_KEYS, where, "candidate")
     groups = table["groups"]
     if not _strings(groups) or not groups:
@@ -172,10 +171,15 @@ def _candidate(table, where: str) -> Candidate:
     n_states = table["n_states"]
     if n_states != AUTO and (isinstance(n_states, bool) or not isinstance(n_states, int) or n_states < 1):
         raise AutomatonError(f"{where}: candidate.n_states must be a positive integer or \"{AUTO}\", got {n_states!r}")
+    if table["covariance"] != hmm["covariance"]:
+        raise AutomatonError(
+            f"{where}: candidate.covariance is {table['covariance']!r}, but hmm.covariance is {hmm['covariance']!r}"
+        )
     return Candidate(
         tuple(groups), n_states, _string(table["topology"], where, "candidate.topology"),
         _number(table["drop_threshold"], where, "candidate.drop_threshold"),
         _string(table["drop_mode"], where, "candidate.drop_mode"),
+        _string(table["covariance"], where, "candidate.covariance"),
     )
 
 

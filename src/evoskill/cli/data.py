@@ -42,7 +42,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _landscape(args: argparse.Namespace) -> int:
-    from evoskill import landscape
+    from evoskill.search import landscape
     from evoskill.search import load_search, with_overrides
 
     spec, dataset = load_search(args.search_file, args.dataset)

@@ -24,6 +24,7 @@ Every section is optional except ``dataset``::
     topologies = ["ergodic", "left-right", "symmetric"]
     drop_thresholds = [2.0]               # RCA drop threshold, percent
     drop_modes = ["harsh"]                # "harsh" | "soft"
+    covariances = ["diag"]                # HMM covariance types: "diag" | "full" | "spherical"
 
     [scorer]                              # fitness.Settings fields of the same names
     weights = { symmetry = 0.0 }          # metric -> weight; the others keep their defaults
@@ -33,7 +34,7 @@ Every section is optional except ``dataset``::
     max_states = 12
     folds = 2
 
-    [hmm]                                 # GaussianHMM keyword arguments (covariance, max_iter, ...)
+    [hmm]                                 # GaussianHMM keyword arguments (max_iter, n_restarts, ...)
     [rca]                                 # RCA keyword arguments (max_clusters, max_samples, ...)
     [preprocess]                          # overrides of the dataset's [preprocess]
 
@@ -58,8 +59,9 @@ from evoskill.data import Dataset, load_dataset
 from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
 from evoskill.errors import SearchFileError
-from evoskill.fitness import AUTO, DEFAULT_WEIGHTS, Settings
-from evoskill.hmm import TOPOLOGY_NAMES, GaussianHMM
+from evoskill.candidate import AUTO, GENES
+from evoskill.fitness import DEFAULT_WEIGHTS, Settings
+from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
 
@@ -71,15 +73,12 @@ TOP_KEYS = (
     "search", "genome", "scorer", "hmm", "rca", "preprocess", "landscape",
 )
 SEARCH_KEYS = ("algorithm", "population", "generations", "time_limit", "stagnation")
-GENOME_KEYS = ("groups", "states", "auto_states", "topologies", "drop_thresholds", "drop_modes")
+GENOME_KEYS = ("groups", "states", "auto_states", "topologies", "drop_thresholds", "drop_modes", "covariances")
 SCORER_KEYS = ("weights", "level", "margin", "min_dwell_s", "max_states", "folds")
 LANDSCAPE_KEYS = ("sample", "states")
 # Keyword arguments of the engines that the candidate or the run seed sets, and where.
 SET_BY_CANDIDATE = {
-    "n_states": "[genome] states",
-    "topology": "[genome] topologies",
-    "drop_threshold": "[genome] drop_thresholds",
-    "drop_mode": "[genome] drop_modes",
+    **{g.name: g.bound for g in GENES},
     "random_state": "the top-level seed",
 }
 # The dataset's unit-vector groups are its own business; the rest of [preprocess] may be overridden.
@@ -107,6 +106,7 @@ class GenomeSpace:
     topologies: tuple[str, ...] = ("ergodic", "left-right", "symmetric")
     drop_thresholds: tuple[float, ...] = (2.0,)
     drop_modes: tuple[str, ...] = ("harsh",)
+    covariances: tuple[str, ...] = ("diag",)
 
     def state_values(self) -> tuple[int | str, ...]:
         """The state counts of the range, then "auto" if allowed."""
@@ -312,7 +312,13 @@ def _genome(table: dict, max_states: int, where: str) -> GenomeSpace:
     )
     for mode in modes:
         _choice(mode, "[genome] drop_modes", DROP_MODES, where)
-    for key, values in (("topologies", topologies), ("drop_thresholds", thresholds), ("drop_modes", modes)):
+    covariances = _unique_list(
+        table.get("covariances", list(defaults.covariances)), "[genome] covariances", where, str, "covariance types"
+    )
+    for covariance in covariances:
+        _choice(covariance, "[genome] covariances", COVARIANCE_TYPES, where)
+    for key, values in (("topologies", topologies), ("drop_thresholds", thresholds), ("drop_modes", modes),
+                        ("covariances", covariances)):
         if not values:
             raise SearchFileError(f"{where}: [genome] {key} must not be empty")
     return GenomeSpace(
@@ -322,6 +328,7 @@ def _genome(table: dict, max_states: int, where: str) -> GenomeSpace:
         topologies=tuple(topologies),
         drop_thresholds=tuple(float(v) for v in thresholds),
         drop_modes=tuple(modes),
+        covariances=tuple(covariances),
     )
 
 
@@ -358,14 +365,13 @@ def _landscape(table: dict, max_states: int, where: str) -> LandscapeOptions:
 
 def _engine_keywords(table: dict, engine: type, section: str, where: str) -> dict:
     """A table of ``engine`` constructor keywords; those the candidate sets are refused."""
+    parameters = [p for p in inspect.signature(engine.__init__).parameters if p != "self"]
+    check_keys(table, parameters, f"{where}: [{section}]", SearchFileError)
     for key in table:
         if key in SET_BY_CANDIDATE:
             raise SearchFileError(
                 f"{where}: [{section}] {key} cannot be set here: it comes from {SET_BY_CANDIDATE[key]}"
             )
-    parameters = [p for p in inspect.signature(engine.__init__).parameters if p != "self"]
-    allowed = [p for p in parameters if p not in SET_BY_CANDIDATE]
-    check_keys(table, allowed, f"{where}: [{section}]", SearchFileError)
     return dict(table)
 
 

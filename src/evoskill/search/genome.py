@@ -1,9 +1,9 @@
 """The genome: what the engines evolve, and the variation operators the GA and NSGA-II share.
 
 A genome is a tuple of option indices, one per gene: one bit per allowed group (the mask),
-then the state value (the range, then "auto"), the topology, the RCA drop threshold and the
-drop mode, each an index into the genome space's choices. Every genome decodes to exactly
-one :class:`Candidate`, so the candidate's key also keys the genome.
+then one index per gene of evoskill.candidate.GENES that the space encodes (the state value
+first: the range, then "auto"), each into the genome space's choices. Every genome decodes to
+exactly one :class:`Candidate`, so the candidate's key also keys the genome.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evoskill.fitness import AUTO, Candidate
+from evoskill.candidate import AUTO, GENES, Candidate, encoded, options
 from evoskill.search.config import GenomeSpace
 
 Genome = tuple[int, ...]
@@ -26,31 +26,24 @@ class GenomeCodec:
             raise ValueError("the genome space has no groups")
         self.space = space
         self.n_groups = len(space.groups)
-        self.states = space.state_values()
-        self.sizes = (2,) * self.n_groups + (
-            len(self.states), len(space.topologies), len(space.drop_thresholds), len(space.drop_modes),
-        )
+        self.genes = tuple(g for g in GENES if encoded(space, g))
+        self.options = {g.name: options(space, g) for g in GENES}
+        # genes left out of the genome have one value
+        self.fixed = {g.name: self.options[g.name][0] for g in GENES if g not in self.genes}
+        self.states = self.options["n_states"]
+        self.sizes = (2,) * self.n_groups + tuple(len(self.options[g.name]) for g in self.genes)
 
     @property
     def state_gene(self) -> int:
-        return self.n_groups
+        return self.n_groups + [g.name for g in self.genes].index("n_states")
 
     def decode(self, genome: Sequence[int]) -> Candidate:
-        state, topology, threshold, mode = genome[self.n_groups:]
-        return Candidate(
-            groups=tuple(g for g, bit in zip(self.space.groups, genome) if bit),
-            n_states=self.states[state],
-            topology=self.space.topologies[topology],
-            drop_threshold=self.space.drop_thresholds[threshold],
-            drop_mode=self.space.drop_modes[mode],
-        )
+        values = {g.name: self.options[g.name][i] for g, i in zip(self.genes, genome[self.n_groups:])}
+        return Candidate(groups=tuple(g for g, bit in zip(self.space.groups, genome) if bit), **values, **self.fixed)
 
     def encode(self, candidate: Candidate) -> Genome:
-        return tuple(int(g in candidate.groups) for g in self.space.groups) + (
-            self.states.index(candidate.n_states),
-            self.space.topologies.index(candidate.topology),
-            self.space.drop_thresholds.index(candidate.drop_threshold),
-            self.space.drop_modes.index(candidate.drop_mode),
+        return tuple(int(g in candidate.groups) for g in self.space.groups) + tuple(
+            self.options[g.name].index(getattr(candidate, g.name)) for g in self.genes
         )
 
     def check(self, genome: Sequence[int]) -> Genome:

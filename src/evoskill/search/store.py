@@ -31,10 +31,11 @@ import pandas as pd
 from evoskill.atomic import write_atomic
 from evoskill.data import Dataset, load_dataset
 from evoskill.errors import EvoskillError
-from evoskill.fitness import AUTO, DEFAULT_WEIGHTS, Candidate, Score
-from evoskill.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
+from evoskill.candidate import Candidate, from_row
+from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search.checkpoint import Checkpoints
 from evoskill.search.config import SearchSpec, parse_search, with_overrides
+from evoskill.search.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
 
 RUN_FORMAT = "evoskill-run"
 RUN_VERSION = 1
@@ -186,10 +187,17 @@ class RunFolder:
 
     # -- writing --------------------------------------------------------------------------
     def append_evaluations(self, generation: int, scores: list[Score]) -> dict:
-        """Append one generation's evaluations (fsynced); the file's extent for the checkpoint."""
-        _, rows = table_rows(scores, METRICS)
+        """Append one generation's evaluations (fsynced); the file's extent for the checkpoint.
+
+        The rows follow the file's own header: a run folder started before a gene existed has
+        no column for it (its search file cannot vary that gene, so it is at its default).
+        """
+        header, rows = table_rows(scores, METRICS)
+        with open(self.evaluations_file, encoding="utf-8") as file:
+            columns = next(csv.reader(file))
+        cells = [dict(zip(["generation", *header], [str(generation), *row])) for row in rows]
         with open(self.evaluations_file, "ab") as file:
-            file.write(_csv_text([str(generation), *row] for row in rows).encode("utf-8"))
+            file.write(_csv_text([row[c] for c in columns] for row in cells).encode("utf-8"))
             file.flush()
             os.fsync(file.fileno())
         data = self.evaluations_file.read_bytes()
@@ -214,16 +222,8 @@ class RunFolder:
 
 def score_from_row(row: dict) -> Score:
     """The Score of an evaluations.csv row (floats are written exactly, so they read back exactly)."""
-    states = row["states"]
-    candidate = Candidate(
-        groups=tuple(row["groups"].split("+")),
-        n_states=states if states == AUTO else int(states),
-        topology=row["topology"],
-        drop_threshold=float(row["drop_threshold"]),
-        drop_mode=row["drop_mode"],
-    )
     return Score(
-        candidate,
+        from_row(row),
         float(row["fitness"]),
         {m: float(row[m]) for m in METRICS if row[m] != ""},
         int(row["fitted_states"]) if row["fitted_states"] else None,

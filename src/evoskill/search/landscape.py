@@ -1,59 +1,52 @@
-"""The landscape: every candidate of a genome space (or a seeded sample of them), evaluated.
+"""The exhaustive engine: every candidate of a genome space (or a seeded sample of them), evaluated.
 
-The grid is every non-empty subset of the allowed groups x state values (the range, then
-"auto" if allowed) x topologies x drop thresholds x drop modes. Grid point ``i`` is decoded
-from ``i`` as a mixed-radix number, so a sample is drawn from the indices without building
-the grid. Evaluations run in parallel (evoskill.search.parallel); ``evaluate`` is pure, so
-the table does not depend on the number of workers.
+The grid is every non-empty subset of the allowed groups x the values of every gene
+(evoskill.candidate.GENES: state values, topologies, drop thresholds, drop modes, covariance
+types). Grid point ``i`` is decoded from ``i`` as a mixed-radix number, so a sample is drawn
+from the indices without building the grid. Evaluations run in parallel
+(evoskill.search.parallel); ``evaluate`` is pure, so the table does not depend on the number
+of workers.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from evoskill.atomic import write_atomic
+from evoskill.candidate import CANDIDATE_COLUMNS as CANDIDATE_FIELDS
+from evoskill.candidate import GENES, Candidate, options, to_row
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
-from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Score, Settings
+from evoskill.fitness import DEFAULT_WEIGHTS, Score, Settings
 from evoskill.search.config import GenomeSpace, SearchSpec
 from evoskill.search.parallel import Evaluator
 
-CANDIDATE_COLUMNS = ("key", "groups", "n_groups", "states", "topology", "drop_threshold", "drop_mode", "fitness")
+CANDIDATE_COLUMNS = (*CANDIDATE_FIELDS, "fitness")
 RESULT_COLUMNS = ("fitted_states", "rca_clusters", "seconds", "failure")
 
 
 # -- the grid ---------------------------------------------------------------------------
 def grid_size(space: GenomeSpace) -> int:
-    return (
-        (2 ** len(space.groups) - 1)
-        * len(space.state_values())
-        * len(space.topologies)
-        * len(space.drop_thresholds)
-        * len(space.drop_modes)
-    )
+    return (2 ** len(space.groups) - 1) * math.prod(len(options(space, g)) for g in GENES)
 
 
 def candidate_at(space: GenomeSpace, index: int) -> Candidate:
     """Grid point ``index`` (0 <= index < grid_size): the group subset varies slowest."""
     if not 0 <= index < grid_size(space):
         raise IndexError(f"grid index {index} outside [0, {grid_size(space)})")
-    index, mode = divmod(index, len(space.drop_modes))
-    index, threshold = divmod(index, len(space.drop_thresholds))
-    index, topology = divmod(index, len(space.topologies))
-    index, states = divmod(index, len(space.state_values()))
+    values = {}
+    for gene in reversed(GENES):
+        choices = options(space, gene)
+        index, position = divmod(index, len(choices))
+        values[gene.name] = choices[position]
     mask = index + 1  # the subsets are the masks 1 .. 2**n - 1
-    return Candidate(
-        groups=tuple(g for bit, g in enumerate(space.groups) if mask >> bit & 1),
-        n_states=space.state_values()[states],
-        topology=space.topologies[topology],
-        drop_threshold=space.drop_thresholds[threshold],
-        drop_mode=space.drop_modes[mode],
-    )
+    return Candidate(groups=tuple(g for bit, g in enumerate(space.groups) if mask >> bit & 1), **values)
 
 
 def grid(space: GenomeSpace, sample: int | None = None, seed: int = 0) -> list[Candidate]:
@@ -117,10 +110,9 @@ def table_rows(scores: Sequence[Score], metrics: Sequence[str] | None = None) ->
     metrics = metric_names(scores) if metrics is None else list(metrics)
     rows = []
     for s in scores:
-        c = s.candidate
+        cells = to_row(s.candidate)
         rows.append(
-            [c.key(), "+".join(c.groups), str(len(c.groups)), str(c.n_states), c.topology,
-             repr(c.drop_threshold), c.drop_mode, repr(s.fitness)]
+            [cells[c] for c in CANDIDATE_FIELDS] + [repr(s.fitness)]
             + [repr(s.metrics[m]) if m in s.metrics else "" for m in metrics]
             + [_text(s.n_states), _text(s.n_clusters), f"{s.seconds:.3f}", s.failure or ""]
         )
