@@ -76,7 +76,7 @@ def evaluations_to_reach(space, scores: dict, targets: set[str], seed: int, popu
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
     seen: set[str] = set()
-    genomes = engine.start(rng)
+    genomes = engine.ask(rng)
     for _ in range(generations):
         keys = [codec.decode(g).key() for g in genomes]
         for key in keys:

@@ -29,7 +29,7 @@ ENGINES = {
 
 
 def run(engine, rng, generations, population=None):
-    population = population or engine.start(rng)
+    population = population or engine.ask(rng)
     for _ in range(generations):
         engine.tell(population, [toy_score(g) for g in population])
         population = engine.ask(rng)
@@ -40,7 +40,7 @@ def run(engine, rng, generations, population=None):
 def test_engines_climb_towards_the_target(name):
     rng = np.random.default_rng(0)
     engine = ENGINES[name]()
-    first = engine.start(rng)
+    first = engine.ask(rng)
     last = run(engine, rng, 25, first)
     assert len(last) == 12 and all(CODEC.check(g) == g for g in last)
     assert max(toy_score(g).fitness for g in last) > max(toy_score(g).fitness for g in first)
@@ -86,3 +86,15 @@ def test_the_pareto_front_drops_dominated_and_failed_candidates():
     scores = [score(0.9, 0.1), score(0.5, 0.5), score(0.4, 0.4), score(0.1, 0.9), score(1.0, 1.0, "degenerate")]
     front = pareto_front(scores, ["x", "y"])
     assert front == [scores[0], scores[1], scores[3]]
+
+
+def test_every_registered_engine_starts_from_the_same_random_population():
+    from evoskill.search.algorithms import ALGORITHMS
+    from evoskill.search.engine import Engine
+
+    assert [n for n, a in ALGORITHMS.items() if a.multi_objective] == ["nsga2"]
+    expected = [CODEC.random(rng) for rng in [np.random.default_rng(5)] for _ in range(8)]
+    for algorithm in ALGORITHMS.values():
+        engine = algorithm.make(CODEC, 8, ["consistency", "occupancy"])
+        assert isinstance(engine, Engine) and not engine.told
+        assert engine.ask(np.random.default_rng(5)) == expected

@@ -135,7 +135,7 @@ def _search(folder, args: argparse.Namespace, dataset=None) -> int:
 
 def _export_at_end(folder, console) -> None:
     from evoskill.errors import EvoskillError
-    from evoskill.search.export import FORMATS, default_path, export_best
+    from evoskill.automaton.export import FORMATS, default_path, export_best
 
     try:
         export_best(folder, {fmt: default_path(folder, fmt) for fmt in FORMATS})
@@ -181,7 +181,7 @@ def _status(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from evoskill.errors import EvoskillError
-    from evoskill.search.export import default_path, export_best
+    from evoskill.automaton.export import default_path, export_best
     from evoskill.search.store import RunFolder
 
     folder = RunFolder(args.run_dir)

@@ -24,7 +24,6 @@ from evoskill.automaton import Automaton
 from evoskill.cluster import FCM
 from evoskill.cluster.validity import validity_curve
 from evoskill.data import load_dataset
-from evoskill.search.run import objectives
 from evoskill.search.store import METRICS, RunFolder, RunFolderError
 
 from . import figures
@@ -77,8 +76,8 @@ def write_report(run: str | os.PathLike, out: str | os.PathLike | None = None,
         ("QS sequences", _qs_diagrams(automaton, decoded)),
         ("Fitness over generations", _fitness(generations)),
     ]
-    if spec.search.algorithm == "nsga2":
-        sections.append(("Pareto front", _pareto(folder.pareto(), objectives(spec), automaton)))
+    if spec.multi_objective:
+        sections.append(("Pareto front", _pareto(folder.pareto(), spec.objectives(), automaton)))
     sections += [
         ("Davies-Bouldin curve", _davies_bouldin(automaton, decoded.features.X)),
         ("Top candidates", _top_candidates(evaluations)),

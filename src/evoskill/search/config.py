@@ -59,13 +59,15 @@ from evoskill.data import Dataset, load_dataset
 from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
 from evoskill.errors import SearchFileError
-from evoskill.candidate import AUTO, GENES
+from evoskill.candidate import GENES
 from evoskill.fitness import DEFAULT_WEIGHTS, Settings
 from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
+from evoskill.search.algorithms import ALGORITHMS as ENGINES
+from evoskill.search.genome import GenomeSpace
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
 
-ALGORITHMS = ("ga", "pso", "nsga2")
+ALGORITHMS = tuple(ENGINES)  # the registered engines
 BACKENDS = ("loky", "dask")
 DROP_MODES = ("harsh", "soft")
 TOP_KEYS = (
@@ -94,24 +96,6 @@ class SearchOptions:
     generations: int = 20
     time_limit: float | None = None  # seconds
     stagnation: int | None = None  # generations without improvement
-
-
-@dataclass(frozen=True)
-class GenomeSpace:
-    """[genome]: the candidates a search or a landscape may visit."""
-
-    groups: tuple[str, ...] | None = None  # None: every group of the dataset
-    states: tuple[int, int] = (3, 8)
-    auto_states: bool = True
-    topologies: tuple[str, ...] = ("ergodic", "left-right", "symmetric")
-    drop_thresholds: tuple[float, ...] = (2.0,)
-    drop_modes: tuple[str, ...] = ("harsh",)
-    covariances: tuple[str, ...] = ("diag",)
-
-    def state_values(self) -> tuple[int | str, ...]:
-        """The state counts of the range, then "auto" if allowed."""
-        low, high = self.states
-        return tuple(range(low, high + 1)) + ((AUTO,) if self.auto_states else ())
 
 
 @dataclass(frozen=True)
@@ -154,6 +138,15 @@ class SearchSpec:
             reference_groups=self.genome.groups,
             **self.scorer,
         )
+
+    @property
+    def multi_objective(self) -> bool:
+        """Whether the engine optimises the metric vector (a Pareto front) instead of the fitness."""
+        return ENGINES[self.search.algorithm].multi_objective
+
+    def objectives(self) -> list[str]:
+        """The objectives of a multi-objective engine: the metrics that carry weight."""
+        return [m for m, w in self.settings().weights.items() if w > 0]
 
     def landscape_space(self) -> GenomeSpace:
         """The genome space with the landscape's state range, if it has one."""

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from evoskill.fitness import Score
+from evoskill.search.engine import Engine
 from evoskill.search.genome import Genome, GenomeCodec, crossover, dump_entries, load_entries, mutate
 
 TOURNAMENT = 3
@@ -18,21 +19,24 @@ CROSSOVER = 0.9
 MUTATION = 0.2  # per non-mask gene; mask bits flip with 1 / number of groups
 
 
-class GeneticAlgorithm:
+class GeneticAlgorithm(Engine):
+    """Generational GA with a hall of fame of the ``population // 10`` best distinct genomes."""
+
     def __init__(self, codec: GenomeCodec, population: int):
-        self.codec, self.size = codec, population
+        super().__init__(codec, population)
         self.elite = max(1, population // 10)
         self.population: list[tuple[Genome, float]] = []
         self.hall_of_fame: list[tuple[Genome, float]] = []
 
-    def start(self, rng: np.random.Generator) -> list[Genome]:
-        return [self.codec.random(rng) for _ in range(self.size)]
+    @property
+    def told(self) -> bool:
+        return bool(self.population)
 
     def tell(self, genomes: Sequence[Genome], scores: Sequence[Score]) -> None:
         self.population = [(g, s.fitness) for g, s in zip(genomes, scores)]
         self.hall_of_fame = best_distinct(self.hall_of_fame + self.population, self.elite)
 
-    def ask(self, rng: np.random.Generator) -> list[Genome]:
+    def breed(self, rng: np.random.Generator) -> list[Genome]:
         children = [g for g, _ in self.hall_of_fame]
         while len(children) < self.size:
             a, b = self._tournament(rng), self._tournament(rng)

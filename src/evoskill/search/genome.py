@@ -9,13 +9,32 @@ exactly one :class:`Candidate`, so the candidate's key also keys the genome.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from evoskill.candidate import AUTO, GENES, Candidate, encoded, options
-from evoskill.search.config import GenomeSpace
 
 Genome = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class GenomeSpace:
+    """[genome]: the candidates a search or a landscape may visit."""
+
+    groups: tuple[str, ...] | None = None  # None: every group of the dataset
+    states: tuple[int, int] = (3, 8)
+    auto_states: bool = True
+    topologies: tuple[str, ...] = ("ergodic", "left-right", "symmetric")
+    drop_thresholds: tuple[float, ...] = (2.0,)
+    drop_modes: tuple[str, ...] = ("harsh",)
+    covariances: tuple[str, ...] = ("diag",)
+
+    def state_values(self) -> tuple[int | str, ...]:
+        """The state counts of the range, then "auto" if allowed."""
+        low, high = self.states
+        return tuple(range(low, high + 1)) + ((AUTO,) if self.auto_states else ())
+
 
 
 class GenomeCodec:

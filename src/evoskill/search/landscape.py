@@ -24,7 +24,8 @@ from evoskill.candidate import GENES, Candidate, options, to_row
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
 from evoskill.fitness import DEFAULT_WEIGHTS, Score, Settings
-from evoskill.search.config import GenomeSpace, SearchSpec
+from evoskill.search.config import SearchSpec
+from evoskill.search.genome import GenomeSpace
 from evoskill.search.parallel import Evaluator
 
 CANDIDATE_COLUMNS = (*CANDIDATE_FIELDS, "fitness")

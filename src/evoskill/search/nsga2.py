@@ -15,6 +15,7 @@ from deap import base, tools
 from deap.tools.emo import assignCrowdingDist
 
 from evoskill.fitness import Score
+from evoskill.search.engine import Engine
 from evoskill.search.genome import Genome, GenomeCodec, crossover, dump_entries, load_entries, mutate
 
 CROSSOVER = 0.9
@@ -54,13 +55,17 @@ def pareto_front(scores: Sequence[Score], objectives: Sequence[str]) -> list[Sco
     return [s for s in scored if id(s) in chosen]
 
 
-class NSGA2:
+class NSGA2(Engine):
+    """NSGA-II: the parents are the survivors of ``selNSGA2`` over parents and offspring."""
+
     def __init__(self, codec: GenomeCodec, population: int, objectives: Sequence[str]):
-        self.codec, self.size, self.objectives = codec, population, tuple(objectives)
+        super().__init__(codec, population)
+        self.objectives = tuple(objectives)
         self.parents: list[Entry] = []
 
-    def start(self, rng: np.random.Generator) -> list[Genome]:
-        return [self.codec.random(rng) for _ in range(self.size)]
+    @property
+    def told(self) -> bool:
+        return bool(self.parents)
 
     def tell(self, genomes: Sequence[Genome], scores: Sequence[Score]) -> None:
         # evaluate is deterministic: a genome seen twice adds nothing to the pool
@@ -71,7 +76,7 @@ class NSGA2:
         survivors = tools.selNSGA2(_individuals([v for _, v in entries], entries), self.size)
         self.parents = [ind.item for ind in survivors]
 
-    def ask(self, rng: np.random.Generator) -> list[Genome]:
+    def breed(self, rng: np.random.Generator) -> list[Genome]:
         ranked = _individuals([v for _, v in self.parents], self.parents)
         for rank, front in enumerate(tools.sortNondominated(ranked, len(ranked))):
             assignCrowdingDist(front)
@@ -86,6 +91,12 @@ class NSGA2:
 
     @staticmethod
     def _tournament(ranked: list[_Individual], rng: np.random.Generator) -> Genome:
+        """Binary tournament on (front rank, crowding distance), ties to the first drawn.
+
+        DEAP's selTournamentDCD makes the same comparison but draws with Python's global
+        ``random`` (not checkpointed, so a resumed run would differ) and needs a population
+        that is a multiple of 4; the draws here come from the run's generator.
+        """
         a, b = (ranked[i] for i in rng.integers(len(ranked), size=2))
         better_b = (b.rank, -b.fitness.crowding_dist) < (a.rank, -a.fitness.crowding_dist)
         return (b if better_b else a).item[0]

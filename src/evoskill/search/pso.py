@@ -14,21 +14,25 @@ from collections.abc import Sequence
 import numpy as np
 
 from evoskill.fitness import Score
+from evoskill.search.engine import Engine
 from evoskill.search.genome import Genome, GenomeCodec, dump_entries, load_entries, mutate
 
 INERTIA, COGNITIVE, SOCIAL = 0.2, 0.3, 0.5
 MUTATION = 0.1
 
 
-class ParticleSwarm:
+class ParticleSwarm(Engine):
+    """Geometric PSO: one particle per population member, each with its personal best."""
+
     def __init__(self, codec: GenomeCodec, population: int):
-        self.codec, self.size = codec, population
+        super().__init__(codec, population)
         self.positions: list[Genome] = []
         self.personal_best: list[tuple[Genome, float]] = []
         self.swarm_best: tuple[Genome, float] | None = None
 
-    def start(self, rng: np.random.Generator) -> list[Genome]:
-        return [self.codec.random(rng) for _ in range(self.size)]
+    @property
+    def told(self) -> bool:
+        return bool(self.positions)
 
     def tell(self, genomes: Sequence[Genome], scores: Sequence[Score]) -> None:
         self.positions = list(genomes)
@@ -43,7 +47,7 @@ class ParticleSwarm:
             if self.swarm_best is None or entry[1] > self.swarm_best[1]:
                 self.swarm_best = entry
 
-    def ask(self, rng: np.random.Generator) -> list[Genome]:
+    def breed(self, rng: np.random.Generator) -> list[Genome]:
         weights = np.array([INERTIA, COGNITIVE, SOCIAL]) / (INERTIA + COGNITIVE + SOCIAL)
         moved = []
         for x, (p, _) in zip(self.positions, self.personal_best):

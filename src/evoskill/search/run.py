@@ -18,29 +18,20 @@ import numpy as np
 from evoskill import __version__
 from evoskill.data import Dataset
 from evoskill.fitness import Score
+from evoskill.search.algorithms import ALGORITHMS
 from evoskill.search.config import SearchSpec
-from evoskill.search.ga import GeneticAlgorithm
+from evoskill.search.engine import Engine
 from evoskill.search.genome import GenomeCodec
-from evoskill.search.nsga2 import NSGA2, pareto_front
+from evoskill.search.nsga2 import pareto_front
 from evoskill.search.parallel import Evaluator
 from evoskill.search.progress import Console
-from evoskill.search.pso import ParticleSwarm
 from evoskill.search.signals import StopSignals
 from evoskill.search.store import RunFolder, sha256_file
 
 
-def objectives(spec: SearchSpec) -> list[str]:
-    """NSGA-II's objectives: the metrics that carry weight."""
-    return [m for m, w in spec.settings().weights.items() if w > 0]
-
-
-def make_engine(spec: SearchSpec, codec: GenomeCodec):
-    size = spec.search.population
-    if spec.search.algorithm == "ga":
-        return GeneticAlgorithm(codec, size)
-    if spec.search.algorithm == "pso":
-        return ParticleSwarm(codec, size)
-    return NSGA2(codec, size, objectives(spec))
+def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
+    """The spec's engine, from the registry (evoskill.search.algorithms)."""
+    return ALGORITHMS[spec.search.algorithm].make(codec, spec.search.population, spec.objectives())
 
 
 @dataclass
@@ -70,7 +61,7 @@ def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict) -> R
     folder = RunFolder.create(out, search_file, info)
     codec = GenomeCodec(spec.genome)
     rng = np.random.default_rng(spec.seed)
-    population = make_engine(spec, codec).start(rng)
+    population = make_engine(spec, codec).ask(rng)
     extent = folder.append_evaluations(0, [])
     state = RunState(
         search_sha256=sha256_file(folder.search_file), generation=0, population=[list(g) for g in population],
@@ -168,8 +159,8 @@ class Search:
         with signals.deferred():
             state.evaluations = self.folder.append_evaluations(generation, fresh)
             self.folder.write_generations(state.log)
-            if self.spec.search.algorithm == "nsga2":
-                front = pareto_front([s for _, s in self.cache.values()], objectives(self.spec))
+            if self.spec.multi_objective:
+                front = pareto_front([s for _, s in self.cache.values()], self.spec.objectives())
                 generation_of = {s.candidate.key(): g for g, s in self.cache.values()}
                 self.folder.write_pareto([(generation_of[s.candidate.key()], s) for s in front])
             self.folder.checkpoints.save(asdict(state))

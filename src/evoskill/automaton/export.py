@@ -1,10 +1,11 @@
-"""The best automaton of a run: built by evoskill.automaton, written as JSON or DOT."""
+"""The best automaton of a run folder, written as JSON or DOT."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from evoskill.atomic import write_atomic
+from evoskill.automaton.model import build
 from evoskill.search.store import RunFolder, RunFolderError
 
 FORMATS = ("json", "dot")
@@ -26,8 +27,6 @@ def default_path(folder: RunFolder, fmt: str) -> Path:
 
 def export_best(folder: RunFolder, outputs: dict[str, Path]) -> None:
     """Build the best candidate's automaton once and write it to ``outputs`` (format -> path)."""
-    from evoskill.automaton import build
-
     candidate = folder.best()
     if candidate is None:
         raise RunFolderError(f"{folder.path} has no scored candidate yet: nothing to export")
