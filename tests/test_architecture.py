@@ -9,7 +9,7 @@ ROOT = Path(evoskill.__file__).parent
 
 # Lower layers first; a module may import the layers below its own, and its own package.
 LAYERS = [
-    {"errors", "suggest"},
+    {"errors", "suggest", "validation", "blas"},
     {"tomlfile", "atomic"},
     {"data", "preprocess", "cluster", "hmm"},  # the datasets and the engines
     {"qs"},

@@ -207,3 +207,22 @@ def test_the_shipped_search_files_use_built_in_data_and_the_default_scorer(name)
     spec = parse_search(SEARCHES / name)
     assert spec.dataset.startswith("builtin:")
     assert spec.settings().weights == DEFAULT_WEIGHTS
+
+
+@pytest.mark.parametrize(
+    "section, text, expected",
+    [
+        ("hmm", "max_iter = 0", "[hmm] max_iter must be an integer >= 1, got 0"),
+        ("hmm", "min_covar = -1.0", "[hmm] min_covar must be positive"),
+        ("hmm", 'init = "kmeans"', "[hmm] init must be one of 'k-means++', 'random'"),
+        ("rca", 'metric = "cosine"', "[rca] metric must be one of"),
+        ("rca", "max_clusters = 1.5", "[rca] max_clusters must be an integer >= 1"),
+        ("rca", "tol = 0", "[rca] tol must be positive"),
+    ],
+)
+def test_engine_options_are_checked_against_the_engines_constraints_at_load(folder, section, text, expected):
+    """A bad engine option is refused when the file is read, not inside every worker."""
+    path = write_search(folder, f'dataset = "data"\n[{section}]\n{text}\n')
+    with pytest.raises(SearchFileError) as error:
+        parse_search(path)
+    assert str(path) in str(error.value) and expected in str(error.value)

@@ -198,7 +198,7 @@ def _model(table, n_features: int, where: str) -> GaussianHMM:
             table["n_states"], covariance=table["covariance"], n_mix=table["n_mix"],
             topology=table["topology"], min_covar=table["min_covar"],
         )
-        model._check_hyperparameters()
+        model.check_parameters()
         topology = make_topology(model.topology, model.n_states)
         model.startprob_, model.transmat_, model.weights_, model.means_, model.covars_ = (
             np.asarray(table[key], dtype=float) for key in ("startprob", "transmat", "weights", "means", "covars")

@@ -7,6 +7,6 @@ in ``evoskill.cluster.validity``.
 
 from .fcm import FCM
 from .pcm import PCM
-from .rca import RCA
+from .rca import DROP_MODES, RCA
 
-__all__ = ["FCM", "PCM", "RCA"]
+__all__ = ["DROP_MODES", "FCM", "PCM", "RCA"]

@@ -1,9 +1,10 @@
 """Input validation at the boundary of the clustering estimators."""
 
-from numbers import Integral, Real
-
 import numpy as np
 from scipy.sparse import issparse
+
+from evoskill.validation import check_choice, check_int, check_real  # noqa: F401 (the estimators import them from here)
+
 
 
 def check_samples(X, name="X"):
@@ -47,34 +48,11 @@ def check_features_match(estimator, X):
     return array
 
 
-def check_int(value, name, minimum):
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def check_real(value, name, low=-np.inf, high=np.inf, low_inclusive=True, high_inclusive=True):
-    if isinstance(value, bool) or not isinstance(value, Real) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    below = value < low if low_inclusive else value <= low
-    above = value > high if high_inclusive else value >= high
-    if below or above:
-        left, right = "[" if low_inclusive else "(", "]" if high_inclusive else ")"
-        raise ValueError(f"{name} must be in {left}{low}, {high}{right}, got {value!r}")
-    return float(value)
-
-
 def check_tol(value, name="tol"):
     """``None`` (run every iteration) or a positive number."""
     if value is None:
         return None
     return check_real(value, name, low=0.0, low_inclusive=False)
-
-
-def check_choice(value, name, choices):
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
-    return value
 
 
 def check_cluster_count(n_clusters, n_samples, name="n_clusters"):

@@ -8,7 +8,7 @@ from sklearn.cluster import kmeans_plusplus
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
-from ._blas import single_blas_thread
+from evoskill.blas import single_blas_thread
 from ._checks import (
     check_choice,
     check_cluster_count,

@@ -12,16 +12,10 @@ from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
-from ._blas import single_blas_thread
-from ._checks import (
-    check_choice,
-    check_cluster_count,
-    check_features_match,
-    check_int,
-    check_real,
-    check_samples,
-    check_tol,
-)
+from evoskill.validation import Integer, Options, Real, validate_parameters
+
+from evoskill.blas import single_blas_thread
+from ._checks import check_cluster_count, check_features_match, check_int, check_samples
 from ._distances import _RESOLUTION, METRICS, make_metric, mean_squared_spread, squared_distances
 from ._fuzzy import fcm_memberships, weighted_means
 from .som import near_square_grid, som_prototypes
@@ -127,21 +121,30 @@ class RCA(ClusterMixin, BaseEstimator):
         self.init = init
         self.random_state = random_state
 
+    parameter_constraints = {
+        "max_clusters": Integer(1),
+        "drop_threshold": Real(0.0, 100.0, high_inclusive=False),
+        "drop_mode": Options(DROP_MODES),
+        "grace_iterations": Integer(0),
+        "eta0": Real(low=0.0),
+        "k0": Integer(0),
+        "tau": Real(low=0.0, low_inclusive=False),
+        "metric": Options(METRICS),
+        "max_iter": Integer(1),
+        "tol": Real(low=0.0, low_inclusive=False, optional=True),
+        "n_random": Integer(0),
+        "max_samples": Integer(1, optional=True),
+    }
+
     def fit(self, X, y=None):
         X = check_samples(X)
-        check_choice(self.metric, "metric", METRICS)
-        schedule = Schedule(
-            eta0=check_real(self.eta0, "eta0", low=0.0),
-            k0=check_int(self.k0, "k0", 0),
-            tau=check_real(self.tau, "tau", low=0.0, low_inclusive=False),
-        )
+        validate_parameters(self.parameter_constraints, self.get_params())
+        schedule = Schedule(eta0=float(self.eta0), k0=int(self.k0), tau=float(self.tau))
         dropping = DropRule(
-            threshold=check_real(self.drop_threshold, "drop_threshold", 0.0, 100.0, high_inclusive=False),
-            mode=check_choice(self.drop_mode, "drop_mode", DROP_MODES),
-            grace=check_int(self.grace_iterations, "grace_iterations", 0),
+            threshold=float(self.drop_threshold), mode=self.drop_mode, grace=int(self.grace_iterations)
         )
-        max_iter = check_int(self.max_iter, "max_iter", 1)
-        tol = check_tol(self.tol)
+        max_iter = int(self.max_iter)
+        tol = None if self.tol is None else float(self.tol)
         rng = check_random_state(self.random_state)
         samples = self._training_samples(X, rng)
         with single_blas_thread():
@@ -165,7 +168,7 @@ class RCA(ClusterMixin, BaseEstimator):
     def _training_samples(self, X, rng):
         if self.max_samples is None:
             return X
-        max_samples = check_int(self.max_samples, "max_samples", 1)
+        max_samples = int(self.max_samples)
         if X.shape[0] <= max_samples:
             return X
         return X[np.sort(rng.choice(X.shape[0], max_samples, replace=False))]

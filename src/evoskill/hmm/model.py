@@ -8,7 +8,9 @@ import numpy as np
 
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
-from threadpoolctl import ThreadpoolController
+
+from evoskill.blas import single_blas_thread
+from evoskill.validation import Integer, Options, Real, validate_parameters
 
 from . import emissions, em, kernels
 from .init import INIT_METHODS, initial_params
@@ -22,16 +24,10 @@ def _single_threaded_blas(method):
 
     @functools.wraps(method)
     def wrapper(*args, **kwargs):
-        with _blas_controller().limit(limits=1, user_api="blas"):
+        with single_blas_thread():
             return method(*args, **kwargs)
 
     return wrapper
-
-
-@functools.cache
-def _blas_controller():
-    # Inspecting the loaded libraries takes tens of milliseconds: do it once per process.
-    return ThreadpoolController()
 
 
 class GaussianHMM(BaseEstimator):
@@ -98,6 +94,19 @@ class GaussianHMM(BaseEstimator):
     and the search runs candidates in parallel processes.
     """
 
+    parameter_constraints = {
+        "n_states": Integer(1),
+        "covariance": Options(emissions.COVARIANCE_TYPES),
+        "n_mix": Integer(1),
+        "max_iter": Integer(1),
+        "tol": Real(low=0.0, optional=True),
+        "min_covar": Real(low=0.0, low_inclusive=False),
+        "n_restarts": Integer(1),
+        "screen_iter": Integer(1, optional=True),
+        "screen_keep": Integer(1),
+        "init": Options(INIT_METHODS),
+    }
+
     def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
                  max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, screen_iter=5,
                  screen_keep=1, init="k-means++", random_state=None, warm_start=False):
@@ -125,7 +134,7 @@ class GaussianHMM(BaseEstimator):
         ``n_states``).  Chain topologies need every sequence long enough to reach the last
         position (``topology_.min_length`` samples).
         """
-        self._check_hyperparameters()
+        self.check_parameters()
         topology = make_topology(self.topology, self.n_states)
         X, lengths = prepare(X, lengths)
         short = np.flatnonzero(lengths < topology.min_length)
@@ -292,23 +301,9 @@ class GaussianHMM(BaseEstimator):
         self.n_features_in_ = n_features
         self.topology_ = topology
 
-    def _check_hyperparameters(self):
-        _check_int("n_states", self.n_states, 1)
-        _check_int("n_mix", self.n_mix, 1)
-        _check_int("max_iter", self.max_iter, 1)
-        _check_int("n_restarts", self.n_restarts, 1)
-        _check_int("screen_keep", self.screen_keep, 1)
-        if self.screen_iter is not None:
-            _check_int("screen_iter", self.screen_iter, 1)
-        if self.covariance not in emissions.COVARIANCE_TYPES:
-            raise ValueError(f"covariance must be one of {emissions.COVARIANCE_TYPES}, got "
-                             f"{self.covariance!r}")
-        if self.init not in INIT_METHODS:
-            raise ValueError(f"init must be one of {INIT_METHODS}, got {self.init!r}")
-        if self.tol is not None and not (np.isfinite(self.tol) and self.tol >= 0):
-            raise ValueError(f"tol must be a non-negative number or None, got {self.tol!r}")
-        if not (np.isfinite(self.min_covar) and self.min_covar > 0):
-            raise ValueError(f"min_covar must be positive, got {self.min_covar!r}")
+    def check_parameters(self):
+        """ValueError naming a hyperparameter that breaks :attr:`parameter_constraints`."""
+        validate_parameters(self.parameter_constraints, self.get_params())
 
 
 def _check_init_means(init_means, X):
@@ -319,11 +314,6 @@ def _check_init_means(init_means, X):
     if not np.all(np.isfinite(init_means)):
         raise ValueError("init_means contains NaN or infinity")
     return init_means
-
-
-def _check_int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 def _check_distribution(values, shape, name):

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evoskill.validation import check_int
+
 TOPOLOGY_NAMES = ("ergodic", "left-right", "bakis", "cyclic", "symmetric")
 
 
@@ -100,7 +102,7 @@ class Topology:
 
 def ergodic(n_states: int) -> Topology:
     """Every transition and every start state allowed (the thesis' default model)."""
-    n = _check_n(n_states)
+    n = check_int(n_states, "n_states", 1)
     return Topology("ergodic", np.ones((n, n), bool), np.ones(n, bool), np.arange(n))
 
 
@@ -128,7 +130,7 @@ def symmetric(n_states: int) -> Topology:
     The hidden chain has ``2 * n_states - 1`` positions; position h emits state
     ``min(h, 2 * n_states - 2 - h)``.
     """
-    n = _check_n(n_states)
+    n = check_int(n_states, "n_states", 1)
     n_hidden = 2 * n - 1
     chain = _chain("symmetric", n_hidden, skips=(1,))
     positions = np.arange(n_hidden)
@@ -168,16 +170,10 @@ def make_topology(spec, n_states: int) -> Topology:
 
 
 def _chain(name: str, n_states: int, skips) -> Topology:
-    n = _check_n(n_states)
+    n = check_int(n_states, "n_states", 1)
     transitions = np.eye(n, dtype=bool)
     for skip in skips:
         transitions |= np.eye(n, k=skip, dtype=bool)
     start = np.zeros(n, bool)
     start[0] = True
     return Topology(name, transitions, start, np.arange(n), "forward")
-
-
-def _check_n(n_states) -> int:
-    if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
-        raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
-    return int(n_states)

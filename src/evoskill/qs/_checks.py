@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
+
+from evoskill.validation import check_int
 
 
 def check_states(states, name="states") -> np.ndarray:
@@ -34,9 +34,7 @@ def check_lengths(lengths, n_samples: int) -> np.ndarray:
 
 
 def check_n_states(n_states) -> int:
-    if not isinstance(n_states, numbers.Integral) or isinstance(n_states, bool) or n_states < 1:
-        raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
-    return int(n_states)
+    return check_int(n_states, "n_states", 1)
 
 
 def check_sequences(sequences, n_states=None) -> list[np.ndarray]:
@@ -56,9 +54,7 @@ def check_sequences(sequences, n_states=None) -> list[np.ndarray]:
 
 
 def check_min_dwell(min_dwell) -> int:
-    if not isinstance(min_dwell, numbers.Integral) or isinstance(min_dwell, bool) or min_dwell < 1:
-        raise ValueError(f"min_dwell must be an integer >= 1, got {min_dwell!r}")
-    return int(min_dwell)
+    return check_int(min_dwell, "min_dwell", 1)
 
 
 def check_scores(scores, name) -> np.ndarray:

@@ -54,7 +54,7 @@ import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from evoskill.cluster import RCA
+from evoskill.cluster import DROP_MODES, RCA
 from evoskill.data import Dataset, load_dataset
 from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
@@ -66,10 +66,10 @@ from evoskill.search.algorithms import ALGORITHMS as ENGINES
 from evoskill.search.genome import GenomeSpace
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
+from evoskill.validation import check_int, validate_parameters
 
 ALGORITHMS = tuple(ENGINES)  # the registered engines
 BACKENDS = ("loky", "dask")
-DROP_MODES = ("harsh", "soft")
 TOP_KEYS = (
     "name", "description", "dataset", "seed", "workers", "backend", "scheduler",
     "search", "genome", "scorer", "hmm", "rca", "preprocess", "landscape",
@@ -365,6 +365,10 @@ def _engine_keywords(table: dict, engine: type, section: str, where: str) -> dic
             raise SearchFileError(
                 f"{where}: [{section}] {key} cannot be set here: it comes from {SET_BY_CANDIDATE[key]}"
             )
+    try:  # the engine's own constraints, before any evaluation
+        validate_parameters(engine.parameter_constraints, table)
+    except ValueError as error:
+        raise SearchFileError(f"{where}: [{section}] {error}") from None
     return dict(table)
 
 
@@ -421,9 +425,10 @@ def _string(value, key: str, where: str) -> str:
 
 
 def _integer(value, key: str, where: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise SearchFileError(f"{where}: {key} must be an integer >= {low}, got {value!r}")
-    return value
+    try:
+        return check_int(value, key, low)
+    except ValueError as error:
+        raise SearchFileError(f"{where}: {error}") from None
 
 
 def _number(value, key: str, where: str) -> float:
