@@ -19,3 +19,15 @@ class SearchFileError(EvoskillError, ValueError):
 
 class AutomatonError(EvoskillError, ValueError):
     """An automaton file is malformed, or recordings do not fit the automaton."""
+
+
+class PreprocessError(EvoskillError):
+    """Preprocessing settings or a saved pipeline are malformed, or recordings do not fit them."""
+
+
+class RunFolderError(EvoskillError):
+    """A run folder is missing, damaged, busy, or belongs to another search file."""
+
+
+class CheckpointError(EvoskillError):
+    """No usable checkpoint: the message says which file and why."""

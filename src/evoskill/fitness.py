@@ -53,6 +53,8 @@ class Settings:
 
 @dataclass(frozen=True)
 class Score:
+    """The result of evaluating one candidate: its fitness, the metrics, and what the fit found."""
+
     candidate: Candidate
     fitness: float
     metrics: dict[str, float]

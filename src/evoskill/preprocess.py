@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from evoskill.data.model import Dataset, Recording
-from evoskill.errors import EvoskillError
+from evoskill.errors import PreprocessError
 from evoskill.suggest import check_keys
 
 FORMAT_VERSION = 1
@@ -56,16 +56,16 @@ class Preprocessor:
         for group, columns in self.unit_vector.items():
             missing = [c for c in columns if c not in known]
             if missing:
-                raise EvoskillError(
+                raise PreprocessError(
                     f"unit-vector group '{group}' has column '{missing[0]}', which is not among "
                     "the pipeline's columns"
                 )
         if self.smoothing_window < 1:
-            raise EvoskillError(f"smoothing_window must be >= 1, got {self.smoothing_window}")
+            raise PreprocessError(f"smoothing_window must be >= 1, got {self.smoothing_window}")
         if self.resample_length is not None and self.resample_length < 2:
-            raise EvoskillError(f"resample_length must be >= 2, got {self.resample_length}")
+            raise PreprocessError(f"resample_length must be >= 2, got {self.resample_length}")
         if self.average_repetitions and self.resample_length is None:
-            raise EvoskillError(
+            raise PreprocessError(
                 "average_repetitions needs resample_length: repetitions of a location can only "
                 "be averaged sample by sample once they have the same length"
             )
@@ -99,7 +99,7 @@ class Preprocessor:
 
     def transform(self, recordings: Sequence[Recording]) -> Features:
         if self.zscore and self.mean_ is None:
-            raise EvoskillError("the preprocessing pipeline is not fitted: call fit first")
+            raise PreprocessError("the preprocessing pipeline is not fitted: call fit first")
         return self._scaled(self._transform_unscaled(recordings))
 
     def _scaled(self, features: Features) -> Features:
@@ -110,10 +110,10 @@ class Preprocessor:
 
     def _transform_unscaled(self, recordings: Sequence[Recording]) -> Features:
         if not recordings:
-            raise EvoskillError("no recordings to preprocess")
+            raise PreprocessError("no recordings to preprocess")
         short = [r for r in recordings if len(r) < 2]
         if short:
-            raise EvoskillError(f"recording '{short[0].name}' has {len(short[0])} sample; need >= 2")
+            raise PreprocessError(f"recording '{short[0].name}' has {len(short[0])} sample; need >= 2")
         sequences = [self._unit_vectors(r.channels(self.columns)) for r in recordings]
         sequences = [moving_average(s, self.smoothing_window) for s in sequences]
         positions = [np.arange(len(s), dtype=np.float64) for s in sequences]
@@ -160,9 +160,9 @@ class Preprocessor:
             "version columns unit_vector smoothing_window resample_length average_repetitions "
             "zscore mean scale"
         ).split()
-        check_keys(doc, keys, "preprocessing pipeline", EvoskillError)
+        check_keys(doc, keys, "preprocessing pipeline", PreprocessError)
         if doc.get("version") != FORMAT_VERSION:
-            raise EvoskillError(
+            raise PreprocessError(
                 f"preprocessing pipeline has format version {doc.get('version')!r}; this "
                 f"evoskill reads version {FORMAT_VERSION}"
             )
@@ -179,7 +179,7 @@ class Preprocessor:
             if value is not None:
                 array = np.asarray(value, dtype=np.float64)
                 if array.shape != (len(pipeline.columns),):
-                    raise EvoskillError(
+                    raise PreprocessError(
                         f"preprocessing pipeline: '{name}' has {array.size} values for "
                         f"{len(pipeline.columns)} columns"
                     )

@@ -3,23 +3,22 @@
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.cluster import kmeans_plusplus
 from sklearn.utils import check_random_state
-from sklearn.utils.validation import check_is_fitted
 
 from evoskill.blas import single_blas_thread
+
+from ._base import PrototypeClustering
 from ._checks import (
     check_choice,
     check_cluster_count,
-    check_features_match,
     check_initial_centers,
     check_int,
     check_real,
     check_samples,
     check_tol,
 )
-from ._distances import METRICS, make_metric, squared_distances
+from ._distances import METRICS, make_metric
 from ._fuzzy import fcm_memberships, fuzzy_power, weighted_means
 
 
@@ -33,7 +32,7 @@ class FcmResult:
     norm_factors: np.ndarray | None
 
 
-class FCM(ClusterMixin, BaseEstimator):
+class FCM(PrototypeClustering):
     """Fuzzy C-Means clustering: minimise ``J = sum_ij u_ij^m d^2(x_i, v_j)`` with rows of U summing to 1.
 
     Parameters
@@ -96,16 +95,9 @@ class FCM(ClusterMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         return self
 
-    def predict_memberships(self, X):
-        """Memberships of new samples to the fitted prototypes (rows sum to 1)."""
-        check_is_fitted(self, "centers_")
-        X = check_features_match(self, X)
-        d2 = squared_distances(X, self.centers_, self.norm_factors_)
-        return np.ascontiguousarray(fcm_memberships(d2, float(self.m)).T)
-
-    def predict(self, X):
-        """Index of the prototype each new sample belongs to most."""
-        return self.predict_memberships(X).argmax(axis=1)
+    def _memberships(self, d2):
+        """FCM memberships with the fitted fuzzifier (rows of the result sum to 1)."""
+        return fcm_memberships(d2, float(self.m))
 
 
 def initial_centers(X, n_clusters, init, rng):

@@ -4,15 +4,14 @@ cluster-extracting variant."""
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils import check_random_state
-from sklearn.utils.validation import check_is_fitted
 
 from evoskill.blas import single_blas_thread
+
+from ._base import PrototypeClustering
 from ._checks import (
     check_choice,
     check_cluster_count,
-    check_features_match,
     check_int,
     check_real,
     check_samples,
@@ -25,7 +24,7 @@ from .fcm import converged, initial_centers, run_fcm
 MODES = ("standard", "extract")
 
 
-class PCM(ClusterMixin, BaseEstimator):
+class PCM(PrototypeClustering):
     """Possibilistic C-Means: typicalities instead of shared memberships.
 
     Minimises ``J = sum_ij u_ij^m d2_ij + sum_i eta_i sum_j (1 - u_ij)^m`` without the
@@ -156,15 +155,9 @@ class PCM(ClusterMixin, BaseEstimator):
         else:
             self.norm_factors_ = factors[0]
 
-    def predict_memberships(self, X):
-        """Typicalities of new samples to the fitted prototypes."""
-        check_is_fitted(self, "centers_")
-        X = check_features_match(self, X)
-        d2 = squared_distances(X, self.centers_, self.norm_factors_)
-        return np.ascontiguousarray(possibilistic_memberships(d2, self.bandwidths_, float(self.m)).T)
-
-    def predict(self, X):
-        return self.predict_memberships(X).argmax(axis=1)
+    def _memberships(self, d2):
+        """Typicalities to the fitted prototypes (each in [0, 1], rows need not sum to 1)."""
+        return possibilistic_memberships(d2, self.bandwidths_, float(self.m))
 
 
 @dataclass

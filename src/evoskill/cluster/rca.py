@@ -8,14 +8,13 @@ shrink and are dropped, and the number of clusters is found while the algorithm 
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClusterMixin
 from sklearn.utils import check_random_state
-from sklearn.utils.validation import check_is_fitted
-
-from evoskill.validation import Integer, Options, Real, validate_parameters
 
 from evoskill.blas import single_blas_thread
-from ._checks import check_cluster_count, check_features_match, check_int, check_samples
+from evoskill.validation import Integer, Options, Real, validate_parameters
+
+from ._base import PrototypeClustering
+from ._checks import check_cluster_count, check_int, check_samples
 from ._distances import _RESOLUTION, METRICS, make_metric, mean_squared_spread, squared_distances
 from ._fuzzy import fcm_memberships, weighted_means
 from .som import near_square_grid, som_prototypes
@@ -23,7 +22,7 @@ from .som import near_square_grid, som_prototypes
 DROP_MODES = ("harsh", "soft")
 
 
-class RCA(ClusterMixin, BaseEstimator):
+class RCA(PrototypeClustering):
     """Competitive agglomeration: FCM plus a competition term that finds the number of clusters.
 
     Objective (Frigui & Krishnapuram 1997, eq. 3), with rows of U summing to 1::
@@ -204,15 +203,9 @@ class RCA(ClusterMixin, BaseEstimator):
             raise ValueError(f"som_shape {rows}x{cols} has more units than max_clusters - n_random = {n_units}")
         return rows, cols
 
-    def predict_memberships(self, X):
-        """FCM (m = 2) memberships of new samples to the fitted prototypes (rows sum to 1)."""
-        check_is_fitted(self, "centers_")
-        X = check_features_match(self, X)
-        d2 = squared_distances(X, self.centers_, self.norm_factors_)
-        return np.ascontiguousarray(fcm_memberships(d2, 2.0).T)
-
-    def predict(self, X):
-        return self.predict_memberships(X).argmax(axis=1)
+    def _memberships(self, d2):
+        """FCM (m = 2) memberships to the fitted prototypes (rows of the result sum to 1)."""
+        return fcm_memberships(d2, 2.0)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ class Aligned:
     labels: np.ndarray | None
 
 
-def stream_rate(table: Table, rate_hz: float | None, shown_as: str) -> float | None:
+def stream_rate(table: Table, rate_hz: float | None) -> float | None:
     """The stated rate, else the one implied by the time column's median step, else None."""
     if rate_hz is not None:
         return rate_hz

@@ -65,7 +65,7 @@ def assemble_recording(
     shown_as: dict[str, str],
 ) -> Recording:
     """One recording from its stream tables: rates inferred, streams aligned."""
-    rates = {s: stream_rate(t, rates[s], shown_as[s]) for s, t in tables.items()}
+    rates = {s: stream_rate(t, rates[s]) for s, t in tables.items()}
     aligned = align_streams(tables, rates, align_to, shown_as)
     return Recording(
         name=name,

@@ -123,7 +123,7 @@ def recording_independence(sequences) -> float:
     """``1 - NMI(state, sequence id)`` over all samples (arithmetic-mean normalisation).
 
     States that tell which recording a sample came from segment recordings, not the skill
-    (measured on the shared data: see DESIGN.md).  One sequence gives 1.
+    (docs/scorer.md).  One sequence gives 1.
     """
     sequences = check_sequences(sequences)
     if len(sequences) == 1:

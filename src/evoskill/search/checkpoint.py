@@ -12,14 +12,10 @@ import json
 from pathlib import Path
 
 from evoskill.atomic import write_atomic
-from evoskill.errors import EvoskillError
+from evoskill.errors import CheckpointError
 
 FORMAT = "evoskill-checkpoint"
 VERSION = 1
-
-
-class CheckpointError(EvoskillError):
-    """No usable checkpoint: the message says which file and why."""
 
 
 def encode(body: dict) -> str:

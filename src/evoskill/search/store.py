@@ -30,7 +30,7 @@ import pandas as pd
 
 from evoskill.atomic import write_atomic
 from evoskill.data import Dataset, load_dataset
-from evoskill.errors import EvoskillError
+from evoskill.errors import RunFolderError
 from evoskill.candidate import Candidate, from_row
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search.checkpoint import Checkpoints
@@ -44,10 +44,6 @@ EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMN
 GENERATION_COLUMNS = (
     "generation", "evaluations", "cache_hits", "best_fitness", "mean_fitness", "diversity", "seconds", "best_key",
 )
-
-
-class RunFolderError(EvoskillError):
-    """A run folder is missing, damaged, busy, or belongs to another search file."""
 
 
 def sha256_file(path: Path) -> str:
