@@ -10,6 +10,7 @@ tables when it is loaded, so a bad value is refused before any evaluation.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from numbers import Integral, Real as RealNumber
 
@@ -33,6 +34,21 @@ def check_real(value, name, low=-np.inf, high=np.inf, low_inclusive=True, high_i
         left, right = "[" if low_inclusive else "(", "]" if high_inclusive else ")"
         raise ValueError(f"{name} must be in {left}{low}, {high}{right}, got {value!r}")
     return float(value)
+
+
+def check_string(value, name):
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+    return value
+
+
+@contextmanager
+def reported_as(error_class, where: str):
+    """A ValueError of the checks above, raised again as ``error_class`` naming ``where`` (a file)."""
+    try:
+        yield
+    except ValueError as error:
+        raise error_class(f"{where}: {error}") from None
 
 
 def check_choice(value, name, choices):

@@ -8,7 +8,6 @@ Each error names the file and the key.
 from __future__ import annotations
 
 import json
-import math
 
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from evoskill.errors import AutomatonError, EvoskillError
 from evoskill.hmm import GaussianHMM, make_topology
 from evoskill.preprocess import Preprocessor
 from evoskill.suggest import check_keys
+from evoskill.validation import check_real, check_string, reported_as
 
 FORMAT = "evoskill-automaton"
 SCHEMA_VERSION = 1
@@ -250,15 +250,14 @@ def _strings(value) -> bool:
 
 
 def _string(value, where: str, name: str) -> str:
-    if not isinstance(value, str):
-        raise AutomatonError(f"{where}: {name} must be a string, got {value!r}")
-    return value
+    with reported_as(AutomatonError, where):
+        return check_string(value, name)
 
 
 def _number(value, where: str, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise AutomatonError(f"{where}: {name} must be a finite number, got {value!r}")
-    return value
+    with reported_as(AutomatonError, where):
+        check_real(value, name)
+    return value  # as written: the document reads back to the same bytes
 
 
 def _state_ids(value, n_states: int, where: str, name: str) -> np.ndarray:

@@ -49,7 +49,6 @@ defaults live in one place.
 from __future__ import annotations
 
 import inspect
-import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -66,7 +65,7 @@ from evoskill.search.algorithms import ALGORITHMS as ENGINES
 from evoskill.search.genome import GenomeSpace
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
-from evoskill.validation import check_int, validate_parameters
+from evoskill.validation import check_int, check_real, check_string, reported_as, validate_parameters
 
 ALGORITHMS = tuple(ENGINES)  # the registered engines
 BACKENDS = ("loky", "dask")
@@ -365,7 +364,7 @@ def _engine_keywords(table: dict, engine: type, section: str, where: str) -> dic
             raise SearchFileError(
                 f"{where}: [{section}] {key} cannot be set here: it comes from {SET_BY_CANDIDATE[key]}"
             )
-    try:  # the engine's own constraints, before any evaluation
+    try:  # the engine's own constraints, at load: not in every worker
         validate_parameters(engine.parameter_constraints, table)
     except ValueError as error:
         raise SearchFileError(f"{where}: [{section}] {error}") from None
@@ -419,22 +418,18 @@ def _optional(table: dict, key: str, check):
 
 
 def _string(value, key: str, where: str) -> str:
-    if not isinstance(value, str):
-        raise SearchFileError(f"{where}: {key} must be a string, got {value!r}")
-    return value
+    with reported_as(SearchFileError, where):
+        return check_string(value, key)
 
 
 def _integer(value, key: str, where: str, low: int) -> int:
-    try:
+    with reported_as(SearchFileError, where):
         return check_int(value, key, low)
-    except ValueError as error:
-        raise SearchFileError(f"{where}: {error}") from None
 
 
 def _number(value, key: str, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise SearchFileError(f"{where}: {key} must be a finite number, got {value!r}")
-    return float(value)
+    with reported_as(SearchFileError, where):
+        return check_real(value, key)
 
 
 def _positive(value, key: str, where: str) -> float:
