@@ -12,11 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from evoskill.data.model import Dataset, Recording
 from evoskill.errors import PreprocessError
+from evoskill.validation import Boolean, Integer, reported_as, validate_parameters
 from evoskill.suggest import check_keys
 
 FORMAT_VERSION = 1
@@ -40,6 +42,16 @@ class Features:
 
 @dataclass
 class Preprocessor:
+    """Unit vectors per group, moving-average smoothing, optional resampling and averaging of
+    repetitions, z-scoring; fitted on training recordings, replayed on new ones."""
+
+    parameter_constraints: ClassVar[dict] = {
+        "smoothing_window": Integer(1),
+        "resample_length": Integer(2, optional=True),
+        "average_repetitions": Boolean(),
+        "zscore": Boolean(),
+    }
+
     columns: tuple[str, ...]
     unit_vector: dict[str, tuple[str, ...]] = field(default_factory=dict)
     smoothing_window: int = 5
@@ -60,10 +72,8 @@ class Preprocessor:
                     f"unit-vector group '{group}' has column '{missing[0]}', which is not among "
                     "the pipeline's columns"
                 )
-        if self.smoothing_window < 1:
-            raise PreprocessError(f"smoothing_window must be >= 1, got {self.smoothing_window}")
-        if self.resample_length is not None and self.resample_length < 2:
-            raise PreprocessError(f"resample_length must be >= 2, got {self.resample_length}")
+        with reported_as(PreprocessError, "preprocessing"):
+            validate_parameters(self.parameter_constraints, {k: getattr(self, k) for k in self.parameter_constraints})
         if self.average_repetitions and self.resample_length is None:
             raise PreprocessError(
                 "average_repetitions needs resample_length: repetitions of a location can only "

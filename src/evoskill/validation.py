@@ -1,8 +1,8 @@
 """Parameter checks shared by the estimators and the search file, and declarative constraints.
 
 As in scikit-learn's ``_parameter_constraints``, an estimator declares what each of its
-hyperparameters may be (``parameter_constraints``: name -> :class:`Integer`, :class:`Real` or
-:class:`Options`); :func:`validate_parameters` checks a mapping of values against them. The
+hyperparameters may be (``parameter_constraints``: name -> :class:`Integer`, :class:`Real`, :class:`Boolean`
+or :class:`Options`); :func:`validate_parameters` checks a mapping of values against them. The
 estimators call it when they fit, and the search file calls it on its ``[hmm]`` and ``[rca]``
 tables when it is loaded, so a bad value is refused before any evaluation.
 """
@@ -85,6 +85,16 @@ class Real:
 
 
 @dataclass(frozen=True)
+class Boolean:
+    """True or False."""
+
+    def check(self, value, name):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
+        return value
+
+
+@dataclass(frozen=True)
 class Options:
     """One of the given values."""
 
@@ -94,8 +104,9 @@ class Options:
         return check_choice(value, name, self.choices)
 
 
-def validate_parameters(constraints: Mapping, params: Mapping) -> None:
-    """ValueError naming the first of ``params`` that breaks its constraint (others are not checked)."""
+def validate_parameters(constraints: Mapping, params: Mapping, prefix: str = "") -> None:
+    """ValueError naming (after ``prefix``) the first of ``params`` that breaks its constraint;
+    parameters without a constraint are not checked."""
     for name, value in params.items():
         if name in constraints:
-            constraints[name].check(value, name)
+            constraints[name].check(value, prefix + name)

@@ -218,6 +218,8 @@ def test_the_shipped_search_files_use_built_in_data_and_the_default_scorer(name)
         ("rca", 'metric = "cosine"', "[rca] metric must be one of"),
         ("rca", "max_clusters = 1.5", "[rca] max_clusters must be an integer >= 1"),
         ("rca", "tol = 0", "[rca] tol must be positive"),
+        ("preprocess", "smoothing_window = 0", "[preprocess] smoothing_window must be an integer >= 1, got 0"),
+        ("preprocess", "zscore = 1", "[preprocess] zscore must be true or false, got 1"),
     ],
 )
 def test_engine_options_are_checked_against_the_engines_constraints_at_load(folder, section, text, expected):

@@ -60,6 +60,7 @@ from evoskill.data.spec import PREPROCESS_KEYS
 from evoskill.errors import SearchFileError
 from evoskill.candidate import GENES
 from evoskill.fitness import DEFAULT_WEIGHTS, Settings
+from evoskill.preprocess import Preprocessor
 from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
 from evoskill.search.algorithms import ALGORITHMS as ENGINES
 from evoskill.search.genome import GenomeSpace
@@ -364,10 +365,8 @@ def _engine_keywords(table: dict, engine: type, section: str, where: str) -> dic
             raise SearchFileError(
                 f"{where}: [{section}] {key} cannot be set here: it comes from {SET_BY_CANDIDATE[key]}"
             )
-    try:  # the engine's own constraints, at load: not in every worker
-        validate_parameters(engine.parameter_constraints, table)
-    except ValueError as error:
-        raise SearchFileError(f"{where}: [{section}] {error}") from None
+    with reported_as(SearchFileError, where):  # the engine's own constraints, at load: not in every worker
+        validate_parameters(engine.parameter_constraints, table, prefix=f"[{section}] ")
     return dict(table)
 
 
@@ -378,15 +377,9 @@ def _preprocess(table: dict, where: str) -> dict:
             "dataset's dataset.toml"
         )
     check_keys(table, PREPROCESS_OVERRIDES, f"{where}: [preprocess]", SearchFileError)
-    result = {}
-    for key, value in table.items():
-        if key in ("average_repetitions", "zscore"):
-            if not isinstance(value, bool):
-                raise SearchFileError(f"{where}: [preprocess] {key} must be true or false, got {value!r}")
-        else:
-            value = _integer(value, f"[preprocess] {key}", where, low=1 if key == "smoothing_window" else 2)
-        result[key] = value
-    return result
+    with reported_as(SearchFileError, where):
+        validate_parameters(Preprocessor.parameter_constraints, table, prefix="[preprocess] ")
+    return dict(table)
 
 
 # -- dataset ----------------------------------------------------------------------------
