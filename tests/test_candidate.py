@@ -54,6 +54,8 @@ def test_a_single_covariance_is_not_in_the_genome_and_two_are_evolved():
     assert both.sizes == codec.sizes + (2,)
     assert both.decode((1, 0, 1, 1, 0, 0, 0, 1)) == Candidate(("a", "c"), 4, "ergodic", covariance="full")
     assert both.encode(Candidate(("b",), 3, "cyclic", covariance="full")) == (0, 1, 0, 0, 1, 0, 0, 1)
+    with pytest.raises(ValueError, match="allows only covariance=diag"):
+        codec.encode(Candidate(("b",), 3, "cyclic", covariance="full"))
     rng = np.random.default_rng(0)
     values = {both.decode(mutate(both, both.random(rng), rng, 0.5)).covariance for _ in range(50)}
     assert values == {"diag", "full"}

@@ -61,6 +61,9 @@ class GenomeCodec:
         return Candidate(groups=tuple(g for g, bit in zip(self.space.groups, genome) if bit), **values, **self.fixed)
 
     def encode(self, candidate: Candidate) -> Genome:
+        for name, value in self.fixed.items():
+            if getattr(candidate, name) != value:
+                raise ValueError(f"{candidate.key()}: the genome space allows only {name}={value}")
         return tuple(int(g in candidate.groups) for g in self.space.groups) + tuple(
             self.options[g.name].index(getattr(candidate, g.name)) for g in self.genes
         )
