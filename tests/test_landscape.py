@@ -126,6 +126,17 @@ def test_the_top_entries_are_aligned():
     assert len(lines) == 3 and lines[0].split()[:3] == ["rank", "fitness", "groups"]
     assert lines[1].index("left-right") == lines[2].index("ergodic") == lines[0].index("topology")
     assert lines[0].rstrip().endswith("failure") and "sparsity" in lines[0]
+    assert "covariance" not in lines[0]  # every shown candidate has the default
+
+
+def test_the_top_entries_show_the_covariance_when_one_is_not_the_default():
+    scores = [
+        Score(Candidate(("T",), 4, covariance="full"), 0.75, {m: 0.5 for m in DEFAULT_WEIGHTS}, 4, 9, 0.3),
+        Score(Candidate(("T",), 4), 0.5, {m: 0.25 for m in DEFAULT_WEIGHTS}, 4, 9, 0.3),
+    ]
+    lines = landscape.format_top(scores, 5).splitlines()
+    assert lines[0].split()[6:8] == ["drop", "covariance"]
+    assert lines[1].split()[7:9] == ["full", "0.500"] and lines[2].split()[7:9] == ["diag", "0.250"]
 
 
 # -- the command ------------------------------------------------------------------------

@@ -131,21 +131,26 @@ def write_csv(scores: Sequence[Score], path: Path) -> None:
 
 
 def format_top(scores: Sequence[Score], n: int) -> str:
-    """The first ``n`` scores as an aligned text table."""
+    """The first ``n`` scores as an aligned text table.
+
+    Genes added after the first release get a column only when a shown score leaves their default.
+    """
     metrics = metric_names(scores[:n])
-    header = ["rank", "fitness", "groups", "states", "fitted", "topology", "drop",
+    later = [g for g in GENES if not g.keyed and any(getattr(s.candidate, g.name) != g.default for s in scores[:n])]
+    header = ["rank", "fitness", "groups", "states", "fitted", "topology", "drop", *(g.column for g in later),
               *(_short(m) for m in metrics), "failure"]
     lines = [header]
     for rank, s in enumerate(scores[:n], start=1):
         c = s.candidate
         lines.append(
             [str(rank), f"{s.fitness:.4f}", "+".join(c.groups), str(c.n_states), _text(s.n_states),
-             c.topology, f"{c.drop_threshold:g}/{c.drop_mode}"]
+             c.topology, f"{c.drop_threshold:g}/{c.drop_mode}", *(str(getattr(c, g.name)) for g in later)]
             + [f"{s.metrics[m]:.3f}" if m in s.metrics else "-" for m in metrics]
             + [s.failure or ""]
         )
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    numeric = {0, 1, 3, 4, *range(7, 7 + len(metrics))}
+    first_metric = 7 + len(later)
+    numeric = {0, 1, 3, 4, *range(first_metric, first_metric + len(metrics))}
     return "\n".join(
         "  ".join(cell.rjust(w) if i in numeric else cell.ljust(w) for i, (cell, w) in enumerate(zip(line, widths))).rstrip()
         for line in lines
