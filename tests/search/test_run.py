@@ -3,8 +3,6 @@
 import csv
 import json
 import shutil
-import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -243,7 +241,7 @@ def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, m
         calls.append((candidate, dataset, settings, provenance))
         return FakeAutomaton()
 
-    monkeypatch.setitem(sys.modules, "evoskill.automaton", types.SimpleNamespace(build=build))
+    monkeypatch.setattr("evoskill.automaton.export.build", build)
     out = tmp_path / "best.dot"
     assert main(["export", str(reference), "--format", "dot", "-o", str(out)]) == 0
     assert out.read_text() == "digraph fake {}\n" and f"to {out}" in capsys.readouterr().out
@@ -259,7 +257,7 @@ def test_a_failing_export_at_the_end_of_a_run_says_how_to_retry(folder, monkeypa
     def build(candidate, dataset, settings, provenance):
         raise AttributeError("broken")
 
-    monkeypatch.setitem(sys.modules, "evoskill.automaton", types.SimpleNamespace(build=build))
+    monkeypatch.setattr("evoskill.automaton.export.build", build)
     out = folder / "export-fails"
     assert main(["run", str(folder / "small.toml"), "--out", str(out), "--generations", "1", "--quiet"]) == 1
     err = capsys.readouterr().err
