@@ -86,3 +86,20 @@ def test_the_covariance_reaches_the_hmm_and_the_automaton(tiny_robonaut, tmp_pat
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     with pytest.raises(AutomatonError, match="candidate.covariance is 'diag', but hmm.covariance is 'full'"):
         Automaton.load(tmp_path / "bad.json")
+
+
+def test_a_run_folder_from_before_the_covariance_column_keeps_its_header(tmp_path):
+    from evoskill.fitness import Score
+    from evoskill.search.store import EVALUATION_COLUMNS, RunFolder
+
+    search = tmp_path / "s.toml"
+    search.write_text('dataset = "builtin:robonaut"\n')
+    folder = RunFolder.create(tmp_path / "run", search, {"name": "run"})
+    old_header = [c for c in EVALUATION_COLUMNS if c != "covariance"]
+    folder.evaluations_file.write_text(",".join(old_header) + "\n")  # as an older evoskill wrote it
+    score = Score(Candidate(("SF",), 3), 0.5, {"symmetry": 0.25}, 3, 4, 1.0)
+    extent = folder.append_evaluations(2, [score])
+    lines = folder.evaluations_file.read_text().splitlines()
+    assert lines[0] == ",".join(old_header) and len(lines[1].split(",")) == len(old_header)
+    [(generation, again)] = folder.read_scores(extent["bytes"])
+    assert generation == 2 and again.candidate == score.candidate and again.metrics == score.metrics
