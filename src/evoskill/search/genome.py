@@ -36,7 +36,6 @@ class GenomeSpace:
         return tuple(range(low, high + 1)) + ((AUTO,) if self.auto_states else ())
 
 
-
 class GenomeCodec:
     """Encoding of one genome space (its groups already resolved against the dataset)."""
 
