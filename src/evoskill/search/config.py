@@ -53,15 +53,15 @@ import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from evoskill.candidate import GENES
 from evoskill.cluster import DROP_MODES, RCA
 from evoskill.data import Dataset, load_dataset
 from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
 from evoskill.errors import SearchFileError
-from evoskill.candidate import GENES
 from evoskill.fitness import DEFAULT_WEIGHTS, Settings
-from evoskill.preprocess import Preprocessor
 from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
+from evoskill.preprocess import Preprocessor
 from evoskill.search.algorithms import ALGORITHMS as ENGINES
 from evoskill.search.genome import GenomeSpace
 from evoskill.suggest import check_keys, did_you_mean
