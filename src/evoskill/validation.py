@@ -57,6 +57,24 @@ def check_choice(value, name, choices):
     return value
 
 
+def check_lengths(lengths, n_samples):
+    """Samples per sequence as positive integers summing to ``n_samples``; None: one sequence."""
+    if lengths is None:
+        return np.array([n_samples], dtype=np.intp)
+    raw = np.asarray(lengths)
+    if raw.ndim != 1 or raw.size == 0:
+        raise ValueError("lengths must be a non-empty 1-D sequence of integers")
+    if not (np.issubdtype(raw.dtype, np.integer)
+            or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))):
+        raise ValueError(f"lengths must be integers, got dtype {raw.dtype}")
+    lengths = raw.astype(np.intp)
+    if lengths.min() < 1:
+        raise ValueError(f"every length must be at least 1 (a sequence needs at least one sample), got {lengths.min()}")
+    if lengths.sum() != n_samples:
+        raise ValueError(f"lengths sum to {lengths.sum()} but there are {n_samples} samples")
+    return lengths
+
+
 @dataclass(frozen=True)
 class Integer:
     """An integer >= ``low`` (or None, if ``optional``)."""

@@ -171,3 +171,14 @@ def test_transition_matrix_without_self_transitions():
 
 def test_transition_matrix_of_single_samples_is_all_zero():
     np.testing.assert_array_equal(qs.transition_matrix([[1], [0]], 2), np.zeros((2, 2)))
+
+
+def test_lengths_are_checked_as_the_hmm_checks_them():
+    """One check_lengths (evoskill.validation) for QS and HMM: whole floats are lengths, half samples are not."""
+    from evoskill.validation import check_lengths
+
+    assert check_lengths([2.0, 1.0], 3).tolist() == [2, 1]
+    with pytest.raises(ValueError, match="integers"):
+        check_lengths([2.5, 0.5], 3)
+    with pytest.raises(ValueError, match="at least one sample"):
+        check_lengths([3, 0], 3)

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evoskill.validation import check_lengths
+
 
 @dataclass(frozen=True, eq=False)
 class Grid:
@@ -95,24 +97,6 @@ def check_X(X, n_features=None):
         raise ValueError(f"X has {X.shape[1]} features but the model was fitted with "
                          f"{n_features}")
     return X
-
-
-def check_lengths(lengths, n_samples):
-    """Sequence lengths as positive integers summing to ``n_samples``."""
-    if lengths is None:
-        return np.array([n_samples])
-    raw = np.asarray(lengths)
-    if raw.ndim != 1 or raw.size == 0:
-        raise ValueError("lengths must be a non-empty 1-D sequence of integers")
-    if not (np.issubdtype(raw.dtype, np.integer)
-            or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))):
-        raise ValueError(f"lengths must be integers, got dtype {raw.dtype}")
-    lengths = raw.astype(np.intp)
-    if lengths.min() < 1:
-        raise ValueError("every sequence needs at least one sample (a length < 1 was given)")
-    if lengths.sum() != n_samples:
-        raise ValueError(f"lengths sum to {lengths.sum()} but X has {n_samples} samples")
-    return lengths
 
 
 def prepare(X, lengths=None, n_features=None):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evoskill.validation import check_int
+from evoskill.validation import check_int, check_lengths  # noqa: F401 (the QS functions import it from here)
 
 
 def check_states(states, name="states") -> np.ndarray:
@@ -17,20 +17,6 @@ def check_states(states, name="states") -> np.ndarray:
     if states.min() < 0:
         raise ValueError(f"{name} must hold non-negative state labels, got {states.min()}")
     return states.astype(np.intp, copy=False)
-
-
-def check_lengths(lengths, n_samples: int) -> np.ndarray:
-    """Samples per sequence; None means one sequence of all ``n_samples``."""
-    if lengths is None:
-        return np.array([n_samples], dtype=np.intp)
-    lengths = np.asarray(lengths)
-    if lengths.ndim != 1 or lengths.size == 0 or lengths.dtype.kind not in "iu":
-        raise ValueError("lengths must be a non-empty 1-D sequence of integers")
-    if lengths.min() < 1:
-        raise ValueError(f"every length must be at least 1, got {lengths.min()}")
-    if lengths.sum() != n_samples:
-        raise ValueError(f"lengths sum to {lengths.sum()} but there are {n_samples} samples")
-    return lengths.astype(np.intp, copy=False)
 
 
 def check_n_states(n_states) -> int:
