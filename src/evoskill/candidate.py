@@ -54,7 +54,7 @@ def _states(text: str) -> int | str:
 class Gene:
     """One evolvable field of :class:`Candidate`.
 
-    ``options`` is the attribute of evoskill.search.config.GenomeSpace that lists its
+    ``options`` is the attribute of evoskill.search.genome.GenomeSpace that lists its
     values, ``bound`` the search-file key that sets them; ``column`` its CSV column;
     ``parse`` reads a CSV cell back; ``keyed``: part of the original key format (False: the
     key names it only when it is not the default).
