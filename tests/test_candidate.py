@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from evoskill import fitness
 from evoskill.automaton import Automaton, build
 from evoskill.candidate import CANDIDATE_COLUMNS, GENES, Candidate, from_row, to_row
 from evoskill.data import Dataset, load_dataset
@@ -67,12 +68,16 @@ def test_the_grid_enumerates_covariances_fastest():
     assert [c.key() for c in grid(SPACE)] == [c.key() for c in grid(BOTH) if c.covariance == "diag"]
 
 
-def test_the_covariance_reaches_the_hmm_and_the_automaton(tiny_robonaut, tmp_path):
+def test_the_covariance_reaches_the_hmm_the_heldout_baseline_and_the_automaton(tiny_robonaut, tmp_path, monkeypatch):
     candidate = Candidate(("SF", "SM"), 3, "ergodic", covariance="full")
     seg = segment(candidate, tiny_robonaut, Settings())
     d = seg.features.X.shape[1]
     assert seg.model.covariance == "full" and seg.model.covars_.shape == (3, d, d)
+    baselines = []
+    gaussian = fitness.gaussian_loglik
+    monkeypatch.setattr(fitness, "gaussian_loglik", lambda *a: baselines.append(a[2]) or gaussian(*a))
     automaton = build(candidate, tiny_robonaut, Settings())
+    assert baselines and set(baselines) == {"full"}  # the held-out Gaussian has the HMM's covariance type
     automaton.save(tmp_path / "a.json")
     doc = json.loads((tmp_path / "a.json").read_text())
     assert doc["candidate"]["covariance"] == "full" and doc["hmm"]["covariance"] == "full"
