@@ -41,3 +41,12 @@ def chain_data():
     """Four repetitions (lengths 45-72) of a 3-state task; means CHAIN_MEANS, noise sd 0.5."""
     X, lengths, states = repetitions(CHAIN_MEANS, 4, seed=1)
     return CHAIN_MEANS, X, lengths, states
+
+
+@pytest.fixture(params=["numba", "numpy"])
+def backend(request, monkeypatch):
+    """Run the test once with the compiled kernels and once with the numpy recursions."""
+    from evoskill.hmm import kernels
+
+    monkeypatch.setattr(kernels, "BACKEND", request.param)
+    return request.param

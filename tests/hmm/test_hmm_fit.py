@@ -108,9 +108,13 @@ def test_restarts_equal_separate_fits_with_the_same_seeds(chain_data):
     fits = []
     for means in _restart_seeds(batch, X, lengths):
         fits.append(GaussianHMM(3, max_iter=6, tol=None).fit(X, lengths, init_means=means))
-    best = max(fits, key=lambda m: m.history_[-1])
-    np.testing.assert_allclose(batch.history_, best.history_, rtol=1e-10)
-    np.testing.assert_allclose(batch.means_, best.means_, atol=1e-8)
+    # Both restarts reach the same optimum here, so which one is kept is decided by
+    # round-off: the kept one must equal its separate fit and be the best up to round-off.
+    kept = min(fits, key=lambda m: abs(m.history_[0] - batch.history_[0]))
+    np.testing.assert_allclose(batch.history_, kept.history_, rtol=1e-10)
+    np.testing.assert_allclose(batch.means_, kept.means_, atol=1e-8)
+    assert batch.history_[-1] >= max(m.history_[-1] for m in fits) - 1e-10 * abs(
+        batch.history_[-1])
 
 
 def test_screening_continues_the_restarts_leading_after_screen_iter(chain_data):

@@ -7,6 +7,8 @@ from hypothesis import strategies as st
 
 from evoskill.hmm import GaussianHMM, kernels
 
+pytestmark = pytest.mark.usefixtures("backend")
+
 
 def lanes(seed, K=2, S=3, T=40, H=4):
     rng = np.random.default_rng(seed)
@@ -23,7 +25,7 @@ def lanes(seed, K=2, S=3, T=40, H=4):
 
 
 def exact(log_b, startprob, transmat, lengths, valid_pair):
-    """Log-space results per lane on the true (unpadded) lengths."""
+    """Log-space results per lane on the true (unpadded) lengths; gamma 0 on padding."""
     T, K, S, H = log_b.shape
     loglik = np.empty((K, S))
     gamma = np.zeros((T, K, S, H))
@@ -42,14 +44,12 @@ def exact(log_b, startprob, transmat, lengths, valid_pair):
 @pytest.mark.parametrize("seed", range(4))
 def test_scaled_recursion_equals_log_space_with_padding(seed):
     log_b, startprob, transmat, lengths, valid_pair = lanes(seed)
-    post = kernels.forward_backward(log_b, startprob, transmat, valid_pair)
+    post = kernels.forward_backward(log_b, startprob, transmat, lengths)
     loglik, gamma, xi = exact(log_b, startprob, transmat, lengths, valid_pair)
     np.testing.assert_allclose(post.loglik, loglik, rtol=1e-12)
-    np.testing.assert_allclose(kernels.loglikelihood(log_b, startprob, transmat), loglik,
-                               rtol=1e-12)
-    inside = np.arange(log_b.shape[0])[:, None] < lengths[None, :]
-    np.testing.assert_allclose(post.gamma[inside[:, None, :].repeat(2, 1)],
-                               gamma[inside[:, None, :].repeat(2, 1)], atol=1e-12)
+    np.testing.assert_allclose(kernels.loglikelihood(log_b, startprob, transmat, lengths),
+                               loglik, rtol=1e-12)
+    np.testing.assert_allclose(post.gamma, gamma, atol=1e-12)
     np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-10, atol=1e-12)
 
 
@@ -63,7 +63,7 @@ def test_lane_that_underflows_falls_back_to_exact_log_space():
     log_b[:, 0, 1] = np.random.default_rng(0).normal(scale=0.5, size=(T, H))
     log_b -= log_b.max(axis=-1, keepdims=True)
     valid_pair = np.ones((T - 1, 2), dtype=bool)
-    post = kernels.forward_backward(log_b, startprob, transmat, valid_pair)
+    post = kernels.forward_backward(log_b, startprob, transmat, np.array([T, T]))
     loglik, gamma, xi = exact(log_b, startprob, transmat, np.array([T, T]), valid_pair)
     assert np.all(np.isfinite(post.loglik)) and np.all(np.isfinite(post.gamma))
     np.testing.assert_allclose(post.loglik, loglik, rtol=1e-12)
@@ -119,8 +119,9 @@ def test_scaled_recursion_equals_log_space_property(seed, K, S, T, H, sparse):
         transmat = transmat * (np.triu(np.ones((H, H))) - np.triu(np.ones((H, H)), 2))
         transmat /= transmat.sum(axis=-1, keepdims=True)
         startprob = np.broadcast_to(np.eye(H)[0], (K, H)).copy()
-    post = kernels.forward_backward(log_b, startprob, transmat, valid_pair)
+    post = kernels.forward_backward(log_b, startprob, transmat, lengths)
     loglik, gamma, xi = exact(log_b, startprob, transmat, lengths, valid_pair)
     np.testing.assert_allclose(post.loglik, loglik, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(post.gamma, gamma, atol=1e-10)
     np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-9, atol=1e-10)
     assert np.all(post.xi_sum[transmat == 0] == 0)

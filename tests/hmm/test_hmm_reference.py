@@ -8,6 +8,8 @@ from evoskill.hmm import GaussianHMM
 
 from .conftest import sample
 
+pytestmark = pytest.mark.usefixtures("backend")
+
 N_STATES, N_FEATURES = 4, 3
 LENGTHS = [50, 80, 33, 61]
 

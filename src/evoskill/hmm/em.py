@@ -70,7 +70,7 @@ def shifted_emissions(params, grid, topology, kind, workspace):
 def loglikelihood(params, grid, topology, kind):
     """Log-likelihood (K, S) of every sequence under every parameter set."""
     log_b, shift, _ = shifted_emissions(params, grid, topology, kind, kernels.Workspace())
-    loglik = kernels.loglikelihood(log_b, params.startprob, params.transmat)
+    loglik = kernels.loglikelihood(log_b, params.startprob, params.transmat, grid.lengths)
     return loglik + grid.sum_per_sequence(shift)
 
 
@@ -81,11 +81,9 @@ def expectations(params, grid, topology, kind, workspace=None) -> Expectations:
     """
     workspace = kernels.Workspace() if workspace is None else workspace
     log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind, workspace)
-    post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.valid_pair,
+    post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.lengths,
                                     workspace)
-    gamma = grid.from_time_major(post.gamma)
-    if grid.has_padding:
-        gamma[:, ~grid.valid] = 0.0
+    gamma = grid.from_time_major(post.gamma)  # 0 on padding
     if topology.tied:
         gamma = gamma @ np.eye(topology.n_emission)[topology.emission_of]
     if responsibility is not None:

@@ -17,13 +17,23 @@ instead of every step saves most of the per-step cost; posteriors are normalised
 they do not depend on the scaling at all.  A lane (restart, sequence) whose mass falls below
 ``UNDERFLOW`` between rescalings -- e.g. a sequence that no allowed path explains -- is flagged
 and recomputed in log space, which is exact for any range.
+
+Two implementations give the same results: compiled kernels (numba, :mod:`._compiled`,
+the default) that loop over time inside one compiled function, and the numpy recursions
+below.  ``EVOSKILL_KERNELS=numpy`` in the environment (read at import) or
+``kernels.BACKEND = "numpy"`` selects the numpy ones.
 """
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass
 
 import numpy as np
+
+BACKENDS = ("numba", "numpy")
+BACKEND = os.environ.get("EVOSKILL_KERNELS", "numba")
 
 TINY = np.finfo(float).tiny
 # A rescaling factor below this means the scaled recursion may have lost precision.
@@ -74,12 +84,34 @@ class Posteriors:
     """Result of a forward-backward pass; ``loglik`` excludes the emission shifts."""
 
     loglik: np.ndarray  # (K, S)
-    gamma: np.ndarray  # (Tp, K, S, H), normalised over H at every step (padding included)
+    gamma: np.ndarray  # (Tp, K, S, H), normalised over H inside sequences, 0 on padding
     xi_sum: np.ndarray  # (K, H, H), expected transition counts summed over sequences
 
 
-def loglikelihood(log_b, startprob, transmat):
-    """Log-likelihood (K, S) of every lane by the scaled forward recursion."""
+def compiled():
+    """The compiled kernels module, or None when the numpy recursions are selected."""
+    if BACKEND not in BACKENDS:
+        raise ValueError(f"EVOSKILL_KERNELS must be one of {BACKENDS}, got {BACKEND!r}")
+    return _import_compiled() if BACKEND == "numba" else None
+
+
+@functools.cache
+def _import_compiled():
+    from . import _compiled  # numba compiles (or loads its cache) on first use
+
+    return _compiled
+
+
+def loglikelihood(log_b, startprob, transmat, lengths):
+    """Log-likelihood (K, S) of every lane by the scaled forward recursion.
+
+    ``lengths`` (S,) are the true sequence lengths.
+    """
+    fast = compiled()
+    if fast is not None:
+        loglik = np.empty(log_b.shape[1:3])
+        fast.loglikelihood(*_contiguous(log_b, startprob, transmat, lengths), loglik)
+        return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
                               transmat, n_chains=1)
@@ -90,7 +122,7 @@ def loglikelihood(log_b, startprob, transmat):
     return loglik
 
 
-def forward_backward(log_b, startprob, transmat, valid_pair, workspace=None):
+def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
     """Posteriors of every lane.
 
     Parameters
@@ -98,11 +130,19 @@ def forward_backward(log_b, startprob, transmat, valid_pair, workspace=None):
     log_b : (Tp, K, S, H) shifted log emission densities, 0 on padding
     startprob : (K, H)
     transmat : (K, H, H)
-    valid_pair : (Tp - 1, S) bool, True where steps t and t+1 both lie inside the sequence
+    lengths : (S,) true sequence lengths
     workspace : Workspace, optional; the returned gamma lives in it until the next call
     """
     space = Workspace() if workspace is None else workspace
     Tp, K, S, H = log_b.shape
+    fast = compiled()
+    if fast is not None:
+        gamma = space.array("gamma", log_b.shape)
+        xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
+        fast.forward_backward(*_contiguous(log_b, startprob, transmat, lengths), gamma, xi_sum,
+                              loglik)
+        return Posteriors(loglik, gamma, xi_sum)
+    valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
     # forwards alpha_t = (alpha_{t-1} A) * b_t; backwards beta_t = u_{t+1} A^T and
     # u_t = beta_t * b_t, in reversed time.
@@ -136,6 +176,9 @@ def forward_backward(log_b, startprob, transmat, valid_pair, workspace=None):
             valid_pair[:, s].T)
         gamma[:, k, s] = lane_gamma.transpose(1, 0, 2)
         np.add.at(xi_sum, k, lane_xi)
+    padding = np.arange(Tp)[:, None] >= np.asarray(lengths)[None, :]
+    if padding.any():
+        gamma.transpose(0, 2, 1, 3)[padding] = 0.0
     return Posteriors(loglik, gamma, xi_sum)
 
 
@@ -154,6 +197,11 @@ def viterbi(log_b, startprob, transmat, lengths):
     paths : (Tp, S) hidden positions (entries past a sequence's end are meaningless)
     """
     Tp, S, H = log_b.shape
+    fast = compiled()
+    if fast is not None:
+        log_prob, paths = np.empty(S), np.empty((Tp, S), dtype=np.intp)
+        fast.viterbi(*_contiguous(log_b, startprob, transmat, lengths), log_prob, paths)
+        return log_prob, paths
     log_a = safe_log(transmat)
     delta = np.empty((Tp, S, H))
     backpointer = np.empty((Tp, S, H), dtype=np.intp)
@@ -174,6 +222,13 @@ def viterbi(log_b, startprob, transmat, lengths):
             state = np.where(last > t, backpointer[t + 1, lanes, paths[t + 1]], state)
         paths[t] = state
     return final.max(axis=1), paths
+
+
+def _contiguous(log_b, startprob, transmat, lengths):
+    """The kernels' arguments in the one memory layout they are compiled for."""
+    return (np.ascontiguousarray(log_b, dtype=float), np.ascontiguousarray(startprob, dtype=float),
+            np.ascontiguousarray(transmat, dtype=float),
+            np.ascontiguousarray(lengths, dtype=np.intp))
 
 
 def _recurse(after, before, log_b0, b, startprob, matrices, n_chains):

@@ -21,7 +21,6 @@ class Grid:
     lengths: np.ndarray
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
-    valid_pair: np.ndarray  # (padded - 1, S): steps t and t + 1 inside the sequence
     X: np.ndarray  # (padded * S, D)
     design: np.ndarray  # [X, X ** 2, 1]: Gaussian log-densities and moments are linear in it
 
@@ -75,12 +74,11 @@ def make_grid(X, lengths) -> Grid:
     D = X.shape[1]
     grid_X = np.zeros((padded * S, D))
     grid_X[rows] = X
-    valid_pair = np.arange(padded - 1)[:, None] < (lengths[None, :] - 1)
     design = np.empty((padded * S, 2 * D + 1))
     design[:, :D] = grid_X
     np.square(grid_X, out=design[:, D:2 * D])
     design[:, 2 * D] = valid
-    return Grid(lengths, rows, valid, valid_pair, grid_X, design)
+    return Grid(lengths, rows, valid, grid_X, design)
 
 
 def check_X(X, n_features=None):

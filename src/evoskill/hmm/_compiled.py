@@ -1,0 +1,284 @@
+"""Compiled (numba) recursions: the time loop runs inside one compiled function per call.
+
+Same inputs and results as the numpy recursions of :mod:`evoskill.hmm.kernels` (see there for
+the layout, padding and emission shift).  Lanes (restart, sequence) are processed one after
+the other, each over its true length only; both recursions are rescaled at every step
+(Rabiner 1989, sec. V.A), the backward one by its own sum, so neither can overflow.  A lane
+whose scaling factor or posterior normaliser falls below ``UNDERFLOW`` is recomputed in log
+space, which is exact for any range.
+
+The kernels are single-threaded: the search already runs one worker process per core.
+Compiled code is cached next to this file (or in numba's user cache directory); where
+neither is writable, it is compiled once per process instead.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+if "numba" not in sys.modules:  # numba reads its thread count once, at import
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numba
+import numpy as np
+
+TINY = np.finfo(float).tiny
+UNDERFLOW = 1e-200
+
+
+def _jit(function):
+    try:
+        return numba.njit(cache=True, nogil=True)(function)
+    except RuntimeError:  # no writable cache location (read-only install)
+        return numba.njit(cache=False, nogil=True)(function)
+
+
+# ------------------------------------------------------------------ log-space helpers
+@_jit
+def _logsumexp(values):
+    peak = values.max()
+    if not np.isfinite(peak):
+        return peak
+    total = 0.0
+    for v in values:
+        total += np.exp(v - peak)
+    return peak + np.log(total)
+
+
+@_jit
+def _log_forward_lane(log_b, log_pi, log_a, n, log_alpha):
+    """Log-space forward recursion (Rabiner eq. 20) of one lane; fills log_alpha[:n]."""
+    H = log_pi.size
+    terms = np.empty(H)
+    for j in range(H):
+        log_alpha[0, j] = log_pi[j] + log_b[0, j]
+    for t in range(1, n):
+        for j in range(H):
+            for i in range(H):
+                terms[i] = log_alpha[t - 1, i] + log_a[i, j]
+            log_alpha[t, j] = _logsumexp(terms) + log_b[t, j]
+    return _logsumexp(log_alpha[n - 1])
+
+
+@_jit
+def _log_forward_backward_lane(log_b, log_pi, log_a, n, gamma, xi):
+    """Exact log-space posteriors of one lane: gamma[:n] is set, xi (H, H) incremented."""
+    H = log_pi.size
+    log_alpha = np.empty((n, H))
+    log_beta = np.empty((n, H))
+    loglik = _log_forward_lane(log_b, log_pi, log_a, n, log_alpha)
+    terms = np.empty(H)
+    log_beta[n - 1] = 0.0
+    for t in range(n - 2, -1, -1):  # Rabiner eq. 25
+        for i in range(H):
+            for j in range(H):
+                terms[j] = log_a[i, j] + log_b[t + 1, j] + log_beta[t + 1, j]
+            log_beta[t, i] = _logsumexp(terms)
+    for t in range(n):
+        for i in range(H):
+            terms[i] = log_alpha[t, i] + log_beta[t, i]
+        norm = _logsumexp(terms)
+        for i in range(H):
+            gamma[t, i] = np.exp(terms[i] - norm)
+    for t in range(n - 1):  # Rabiner eq. 37
+        for i in range(H):
+            for j in range(H):
+                xi[i, j] += np.exp(log_alpha[t, i] + log_a[i, j] + log_b[t + 1, j]
+                                   + log_beta[t + 1, j] - loglik)
+    return loglik
+
+
+@_jit
+def _safe_log(p):
+    out = np.empty_like(p)
+    for index in range(p.size):
+        out.flat[index] = np.log(p.flat[index]) if p.flat[index] > 0 else -np.inf
+    return out
+
+
+# ------------------------------------------------------------------ scaled recursions
+@_jit
+def _start(log_b0, log_pi, alpha0):
+    """alpha_0 = pi * b_0 scaled to sum 1, in log space (the allowed start states may all be
+    improbable); returns its log normaliser, -inf if no start state is possible."""
+    H = log_pi.size
+    peak = -np.inf
+    for j in range(H):
+        peak = max(peak, log_pi[j] + log_b0[j])
+    if not np.isfinite(peak):
+        return -np.inf
+    total = 0.0
+    for j in range(H):
+        alpha0[j] = np.exp(log_pi[j] + log_b0[j] - peak)
+        total += alpha0[j]
+    for j in range(H):
+        alpha0[j] /= total
+    return peak + np.log(total)
+
+
+@_jit
+def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
+    """Scaled forward recursion (Rabiner eqs. 19-20, 91-92) over alpha[:n].
+
+    Returns the log-likelihood and whether a scaling factor underflowed.
+    """
+    H = a.shape[0]
+    loglik = _start(log_b0, log_pi, alpha[0])
+    if not np.isfinite(loglik):
+        return loglik, True
+    for t in range(1, n):
+        total = 0.0
+        for j in range(H):
+            predicted = 0.0
+            for i in range(H):
+                predicted += alpha[t - 1, i] * a[i, j]
+            alpha[t, j] = predicted * b[t, j]
+            total += alpha[t, j]
+        if total < UNDERFLOW:
+            return loglik, True
+        for j in range(H):
+            alpha[t, j] /= total
+        loglik += np.log(total)
+    return loglik, False
+
+
+@_jit
+def _scaled_backward(b, a, n, alpha, gamma, counts):
+    """Backward recursion rescaled per step, posteriors gamma[:n] and the transition counts
+    sum_t alpha_t(i) u_{t+1}(j) / norm_t added to ``counts`` (times a_ij gives xi, eq. 37).
+
+    Returns False if a normaliser underflowed (``counts`` is then left unchanged).
+    """
+    H = a.shape[0]
+    beta = np.ones(H)
+    ahead = np.empty(H)
+    step_counts = np.zeros((H, H))
+    for i in range(H):
+        gamma[n - 1, i] = alpha[n - 1, i]
+    for t in range(n - 2, -1, -1):
+        # beta_t = A u_{t+1}, u_{t+1} = b_{t+1} * beta_{t+1}  (Rabiner eq. 25)
+        for j in range(H):
+            ahead[j] = b[t + 1, j] * beta[j]
+        beta_sum, norm = 0.0, 0.0
+        for i in range(H):
+            value = 0.0
+            for j in range(H):
+                value += a[i, j] * ahead[j]
+            beta[i] = value
+            beta_sum += value
+            norm += alpha[t, i] * value
+        if norm < UNDERFLOW or beta_sum < UNDERFLOW:
+            return False
+        for i in range(H):
+            weight = alpha[t, i] / norm
+            gamma[t, i] = weight * beta[i]
+            for j in range(H):
+                step_counts[i, j] += weight * ahead[j]
+        for i in range(H):
+            beta[i] /= beta_sum
+    for i in range(H):
+        for j in range(H):
+            counts[i, j] += step_counts[i, j]
+    return True
+
+
+@_jit
+def _exp_lane(log_b, k, s, n, b):
+    H = b.shape[1]
+    for t in range(n):
+        for j in range(H):
+            b[t, j] = np.exp(log_b[t, k, s, j])
+
+
+@_jit
+def forward_backward(log_b, startprob, transmat, lengths, gamma, xi_sum, loglik):
+    """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
+
+    Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
+    ``lengths`` (S,) are the true sequence lengths.
+    """
+    Tp, K, S, H = log_b.shape
+    b = np.empty((Tp, H))
+    alpha = np.empty((Tp, H))
+    lane_gamma = np.empty((Tp, H))
+    lane_log_b = np.empty((Tp, H))
+    counts = np.empty((H, H))
+    gamma[:] = 0.0
+    xi_sum[:] = 0.0
+    for k in range(K):
+        a = transmat[k]
+        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+        counts[:] = 0.0
+        for s in range(S):
+            n = lengths[s]
+            _exp_lane(log_b, k, s, n, b)
+            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+            if not failed:
+                failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts)
+            if failed:
+                for t in range(n):
+                    lane_log_b[t] = log_b[t, k, s]
+                ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
+                                                xi_sum[k])
+            loglik[k, s] = ll
+            for t in range(n):
+                gamma[t, k, s] = lane_gamma[t]
+        for i in range(H):
+            for j in range(H):
+                xi_sum[k, i, j] += a[i, j] * counts[i, j]
+
+
+@_jit
+def loglikelihood(log_b, startprob, transmat, lengths, loglik):
+    """Forward log-likelihood (K, S) of every lane into ``loglik``."""
+    Tp, K, S, H = log_b.shape
+    b = np.empty((Tp, H))
+    alpha = np.empty((Tp, H))
+    lane_log_b = np.empty((Tp, H))
+    for k in range(K):
+        a = transmat[k]
+        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+        for s in range(S):
+            n = lengths[s]
+            _exp_lane(log_b, k, s, n, b)
+            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+            if failed:
+                for t in range(n):
+                    lane_log_b[t] = log_b[t, k, s]
+                ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
+            loglik[k, s] = ll
+
+
+@_jit
+def viterbi(log_b, startprob, transmat, lengths, log_prob, paths):
+    """Viterbi (Rabiner eqs. 32-35) of every sequence of (Tp, S, H) log_b, one parameter set.
+
+    Ties go to the lowest state, as numpy's argmax does.
+    """
+    Tp, S, H = log_b.shape
+    log_pi, log_a = _safe_log(startprob), _safe_log(transmat)
+    delta = np.empty((Tp, H))
+    backpointer = np.zeros((Tp, H), dtype=np.intp)
+    paths[:] = 0
+    for s in range(S):
+        n = lengths[s]
+        for j in range(H):
+            delta[0, j] = log_pi[j] + log_b[0, s, j]
+        for t in range(1, n):
+            for j in range(H):
+                best, arg = delta[t - 1, 0] + log_a[0, j], 0
+                for i in range(1, H):
+                    score = delta[t - 1, i] + log_a[i, j]
+                    if score > best:
+                        best, arg = score, i
+                delta[t, j] = best + log_b[t, s, j]
+                backpointer[t, j] = arg
+        state = 0
+        for j in range(1, H):
+            if delta[n - 1, j] > delta[n - 1, state]:
+                state = j
+        log_prob[s] = delta[n - 1, state]
+        for t in range(n - 1, -1, -1):
+            paths[t, s] = state
+            state = backpointer[t, state]

@@ -1,0 +1,171 @@
+"""The compiled kernels and the numpy recursions give the same results."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from evoskill.hmm import GaussianHMM, kernels, make_topology
+
+from .conftest import CHAIN_MEANS, repetitions
+
+
+def random_lanes(seed, K, S, T, H, topology="ergodic", underflow=False):
+    """Shifted emissions (T, K, S, H) with padding and parameters obeying the topology's zeros.
+
+    With ``underflow`` (chain topologies), sequence 0 of every restart fits only the last
+    hidden position, 3000 nats better than the others, where it must start: the scaled
+    recursion underflows at its second step and the lane is recomputed in log space.
+    """
+    rng = np.random.default_rng(seed)
+    mask = make_topology(topology, H).transitions if topology != "ergodic" else np.ones((H, H))
+    H = mask.shape[0]
+    transmat = rng.dirichlet(np.ones(H), size=(K, H)) * mask
+    transmat /= transmat.sum(axis=-1, keepdims=True)
+    startprob = rng.dirichlet(np.ones(H), size=K)
+    if topology != "ergodic":
+        startprob = np.broadcast_to(np.eye(H)[0], (K, H)).copy()
+    log_b = rng.normal(scale=3.0, size=(T, K, S, H))
+    if underflow:
+        log_b[:, :, 0, :-1] -= 3000.0
+    log_b -= log_b.max(axis=-1, keepdims=True)
+    lengths = rng.integers(max(1, T // 2), T + 1, size=S)
+    lengths[-1] = T
+    for s, length in enumerate(lengths):
+        log_b[length:, :, s] = 0.0
+    return log_b, startprob, transmat, lengths
+
+
+def both(function, *args):
+    results = []
+    for backend in kernels.BACKENDS:
+        kernels.BACKEND = backend
+        results.append(function(*args))
+    return results
+
+
+@pytest.fixture(autouse=True)
+def restore_backend(monkeypatch):
+    monkeypatch.setattr(kernels, "BACKEND", kernels.BACKEND)
+
+
+def assert_same_posteriors(args):
+    fast, reference = both(kernels.forward_backward, *args)
+    np.testing.assert_allclose(fast.loglik, reference.loglik, rtol=1e-12)
+    np.testing.assert_allclose(fast.gamma, reference.gamma, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.xi_sum, reference.xi_sum, rtol=1e-10, atol=1e-12)
+    fast_ll, reference_ll = both(kernels.loglikelihood, *args)
+    np.testing.assert_allclose(fast_ll, reference_ll, rtol=1e-12)
+    np.testing.assert_allclose(fast_ll, fast.loglik, rtol=1e-12)
+    return fast
+
+
+CASES = [("ergodic", False), ("left-right", False), ("bakis", False), ("symmetric", False),
+         ("left-right", True), ("bakis", True), ("symmetric", True)]
+
+
+@pytest.mark.parametrize("topology, underflow", CASES)
+@pytest.mark.parametrize("K", [1, 3])
+def test_forward_backward_and_likelihood_agree(topology, K, underflow):
+    args = random_lanes(K * 10 + len(topology), K, S=4, T=60, H=4, topology=topology,
+                        underflow=underflow)
+    post = assert_same_posteriors(args)
+    transmat = args[2]
+    assert np.all(post.xi_sum[transmat == 0] == 0)
+    if underflow:  # the first two steps at least are spent in poorly fitting positions
+        assert np.all(post.loglik[:, 0] < -2 * 2900)
+        assert np.all(np.isfinite(post.gamma))
+
+
+@pytest.mark.parametrize("topology, underflow", CASES)
+def test_viterbi_agrees(topology, underflow):
+    log_b, startprob, transmat, lengths = random_lanes(3, 1, S=5, T=50, H=4, topology=topology,
+                                                       underflow=underflow)
+    (fast_prob, fast_paths), (ref_prob, ref_paths) = both(
+        kernels.viterbi, log_b[:, 0], startprob[0], transmat[0], lengths)
+    np.testing.assert_allclose(fast_prob, ref_prob, rtol=1e-12)
+    for s, n in enumerate(lengths):
+        np.testing.assert_array_equal(fast_paths[:n, s], ref_paths[:n, s])
+
+
+def test_viterbi_breaks_ties_alike():
+    """Uniform parameters and equal emissions: every path ties; both take the lowest state."""
+    T, S, H = 7, 2, 3
+    (fast_prob, fast_paths), (ref_prob, ref_paths) = both(
+        kernels.viterbi, np.zeros((T, S, H)), np.full(H, 1 / H), np.full((H, H), 1 / H),
+        np.array([T, 4]))
+    np.testing.assert_array_equal(fast_prob, ref_prob)
+    np.testing.assert_array_equal(fast_paths[:, 0], ref_paths[:, 0])
+    np.testing.assert_array_equal(fast_paths[:4, 1], ref_paths[:4, 1])
+    assert np.all(fast_paths[:, 0] == 0)
+
+
+def test_a_sequence_of_one_sample():
+    assert_same_posteriors(random_lanes(1, 2, S=3, T=1, H=3))
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), K=st.integers(1, 3), S=st.integers(1, 4),
+       T=st.integers(1, 30), H=st.integers(1, 6),
+       case=st.sampled_from(CASES))
+def test_backends_agree_property(seed, K, S, T, H, case):
+    assert_same_posteriors(random_lanes(seed, K, S, T, H, *case))
+
+
+@pytest.mark.parametrize("covariance", ["diag", "full", "spherical"])
+@pytest.mark.parametrize("topology", ["ergodic", "symmetric"])
+def test_whole_fit_agrees(covariance, topology):
+    X, lengths, _ = repetitions(CHAIN_MEANS, 5, seed=2)
+
+    def fit():
+        model = GaussianHMM(3, covariance=covariance, topology=topology, max_iter=12, tol=None,
+                            random_state=0).fit(X, lengths)
+        return model, model.decode(X, lengths), model.score_samples(X, lengths)
+
+    (fast, fast_path, fast_post), (ref, ref_path, ref_post) = both(fit)
+    np.testing.assert_allclose(fast.history_, ref.history_, rtol=1e-10)
+    np.testing.assert_allclose(fast.transmat_, ref.transmat_, atol=1e-9)
+    np.testing.assert_allclose(fast.means_, ref.means_, atol=1e-9)
+    np.testing.assert_array_equal(fast_path[1], ref_path[1])
+    assert fast_path[0] == pytest.approx(ref_path[0], rel=1e-12)
+    np.testing.assert_allclose(fast_post[1], ref_post[1], atol=1e-10)
+
+
+def run_python(code, **env):
+    environment = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "EVOSKILL_"))}
+    environment.update(env)
+    done = subprocess.run([sys.executable, "-c", code], env=environment, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_environment_selects_the_numpy_recursions():
+    code = ("import sys; import numpy as np; from evoskill.hmm import GaussianHMM, kernels; "
+            "GaussianHMM(2, max_iter=2).fit(np.arange(20.0)[:, None]); "
+            "print(kernels.compiled() is None, 'numba' in sys.modules)")
+    assert run_python(code, EVOSKILL_KERNELS="numpy") == ["True", "False"]
+
+
+def test_unknown_kernels_name_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(kernels, "BACKEND", "fortran")
+    with pytest.raises(ValueError, match="EVOSKILL_KERNELS must be one of"):
+        kernels.loglikelihood(np.zeros((2, 1, 1, 2)), np.full((1, 2), 0.5),
+                              np.full((1, 2, 2), 0.5), np.array([2]))
+
+
+def test_compiled_kernels_use_one_thread():
+    code = "import evoskill.hmm._compiled, numba; print(numba.config.NUMBA_NUM_THREADS)"
+    assert run_python(code) == ["1"]
+
+
+def test_kernels_work_where_no_cache_can_be_written():
+    """A read-only install: numba finds no cache location and compiles in memory instead."""
+    code = ("import numpy as np; from evoskill.hmm import _compiled; "
+            "print(_compiled._safe_log(np.array([0.0, 1.0])))")
+    # No locator but the IPython one, which declines outside IPython: nowhere to cache.
+    assert run_python(code, NUMBA_CACHE_LOCATOR_CLASSES="IPythonCacheLocator") == ["[-inf", "0.]"]
