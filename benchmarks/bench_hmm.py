@@ -1,11 +1,16 @@
 """evoskill GaussianHMM against hmmlearn's GaussianHMM (implementation="scaling"), one process.
 
-Workload (issue 4): 45 sequences x 600 samples x 25 dimensions drawn from a known 6-state model
-with a smooth left-right-ish structure, 6 states, 30 Baum-Welch iterations (no early stop).
-Both libraries start from the same initial parameters, so the timings compare EM itself.
-hmmlearn is timed with the default BLAS threads and with one BLAS thread (evoskill always
-runs single-threaded BLAS); the speed-up is against the faster of the two.  The restart
-comparison times evoskill's full fit (initialisation and restart screening included).
+1. Baum-Welch time per iteration from the same initial parameters (fixed iteration count, no
+   early stop), diag and full covariances, on two shapes drawn from a known 6-state model with
+   a smooth left-right-ish structure:
+   - thesis (issue 4): 45 sequences x 600 samples x 25 dimensions;
+   - long recordings: two sequences of 14,000 and 7,000 samples x 6 dimensions.
+   evoskill runs with its compiled kernels and with its numpy recursions
+   (``kernels.BACKEND = "numpy"``); everything runs with one BLAS thread, as in the search
+   (one worker process per core).  Targets: diag >= 8x, full >= 15x.
+2. What a user runs (each library's own initialisation) and the cost of restarts.
+
+The compiled kernels are loaded (or compiled) before any timing; that time is printed.
 
 Run: python benchmarks/bench_hmm.py [--repeat N]
 """
@@ -20,12 +25,13 @@ import numpy as np
 from hmmlearn import hmm
 from threadpoolctl import threadpool_limits
 
-from evoskill.hmm import GaussianHMM
+from evoskill.hmm import GaussianHMM, kernels
 
-N_SEQUENCES, LENGTH, N_FEATURES, N_STATES, N_ITER = 45, 600, 25, 6, 30
+N_STATES, N_ITER = 6, 10
+SHAPES = {"thesis 45 x 600 x 25": ([600] * 45, 25), "long 14000 + 7000 x 6": ([14000, 7000], 6)}
 
 
-def workload(seed=0):
+def workload(lengths, n_features, seed=0):
     """Sequences from a 6-state model that mostly moves forward, with some returns."""
     rng = np.random.default_rng(seed)
     transmat = np.zeros((N_STATES, N_STATES))
@@ -33,17 +39,17 @@ def workload(seed=0):
         transmat[i, i] = 0.97
         transmat[i, (i + 1) % N_STATES] = 0.025
         transmat[i, (i - 1) % N_STATES] = 0.005
-    means = np.cumsum(rng.normal(scale=1.0, size=(N_STATES, N_FEATURES)), axis=0)
-    scales = rng.uniform(0.5, 1.5, size=(N_STATES, N_FEATURES))
+    means = np.cumsum(rng.normal(scale=1.0, size=(N_STATES, n_features)), axis=0)
+    scales = rng.uniform(0.5, 1.5, size=(N_STATES, n_features))
     sequences = []
-    for _ in range(N_SEQUENCES):
+    for length in lengths:
         state = 0
-        samples = np.empty((LENGTH, N_FEATURES))
-        for t in range(LENGTH):
-            samples[t] = means[state] + scales[state] * rng.standard_normal(N_FEATURES)
+        samples = np.empty((length, n_features))
+        for t in range(length):
+            samples[t] = means[state] + scales[state] * rng.standard_normal(n_features)
             state = rng.choice(N_STATES, p=transmat[state])
         sequences.append(samples)
-    return np.concatenate(sequences), np.full(N_SEQUENCES, LENGTH)
+    return np.concatenate(sequences), np.asarray(lengths)
 
 
 def initial_parameters(X, covariance, seed=1):
@@ -74,6 +80,25 @@ def evoskill_model(params, covariance):
     return model
 
 
+def with_backend(backend, fit):
+    def run():
+        kernels.BACKEND = backend
+        try:
+            return fit()
+        finally:
+            kernels.BACKEND = "numba"
+    return run
+
+
+def warm_up():
+    """Load (or compile) the compiled kernels; returns the seconds it took."""
+    start = time.perf_counter()
+    X, lengths = workload([30, 20], 2)
+    for covariance in ("diag", "full"):
+        GaussianHMM(N_STATES, covariance=covariance, max_iter=2).fit(X, lengths).predict(X)
+    return time.perf_counter() - start
+
+
 def best_times(fits, repeat, budget=60.0):
     """Best wall time of each named fit over up to ``repeat`` rounds run in turn, so that
     load from other processes falls on every contender alike (fewer rounds once ``budget``
@@ -100,49 +125,42 @@ def peak_memory(fit):
     return peak / 2 ** 20
 
 
-def single_blas_thread(fit):
-    def limited():
-        with threadpool_limits(limits=1, user_api="blas"):
-            return fit()
-    return limited
+def per_iteration(repeat):
+    """Section 1: ms per Baum-Welch iteration and speed-ups, per shape and covariance."""
+    for shape, (lengths, n_features) in SHAPES.items():
+        X, lengths = workload(lengths, n_features)
+        for covariance in ("diag", "full"):
+            params = initial_parameters(X, covariance)
+
+            def reference(params=params, covariance=covariance):
+                return hmmlearn_model(params, covariance).fit(X, lengths)
+
+            def ours(params=params, covariance=covariance):
+                return evoskill_model(params, covariance).fit(X, lengths)
+
+            times, models = best_times({"hmmlearn": reference, "numba": ours,
+                                        "numpy": with_backend("numpy", ours)}, repeat)
+            ms = {name: 1e3 * t / N_ITER for name, t in times.items()}
+            final = models["hmmlearn"].monitor_.history[-1]
+            gap = max(abs(models[name].history_[-1] - final) / abs(final)
+                      for name in ("numba", "numpy"))
+            print(f"{shape:>22} {covariance:>4}: ms/iteration hmmlearn {ms['hmmlearn']:8.2f}  "
+                  f"evoskill {ms['numba']:7.2f} (numpy path {ms['numpy']:7.2f})  speed-up "
+                  f"{ms['hmmlearn'] / ms['numba']:5.1f}x (numpy path "
+                  f"{ms['hmmlearn'] / ms['numpy']:5.1f}x)  | final log-likelihood rel. diff "
+                  f"{gap:.1e}")
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5, help="timings are the best of N")
-    args = parser.parse_args()
-    X, lengths = workload()
-    print(f"workload: {N_SEQUENCES} sequences x {LENGTH} samples x {N_FEATURES} features, "
-          f"{N_STATES} states, {N_ITER} Baum-Welch iterations")
-    for covariance in ("diag", "full"):
-        params = initial_parameters(X, covariance)
-
-        def reference(params=params, covariance=covariance):
-            return hmmlearn_model(params, covariance).fit(X, lengths)
-
-        def ours(params=params, covariance=covariance):
-            return evoskill_model(params, covariance).fit(X, lengths)
-
-        times, models = best_times({"threads": reference,
-                                    "single": single_blas_thread(reference),
-                                    "evoskill": ours}, args.repeat)
-        t_ref = min(times["threads"], times["single"])
-        final = models["threads"].monitor_.history[-1]
-        gap = abs(models["evoskill"].history_[-1] - final) / abs(final)
-        print(f"{covariance:>5}: hmmlearn {times['threads']:7.3f} s (1 BLAS thread "
-              f"{times['single']:7.3f} s)  evoskill {times['evoskill']:6.3f} s  speed-up "
-              f"{t_ref / times['evoskill']:5.1f}x  | peak memory hmmlearn "
-              f"{peak_memory(single_blas_thread(reference)):5.1f} MiB  evoskill "
-              f"{peak_memory(ours):5.1f} MiB  | "
-              f"final log-likelihood rel. diff {gap:.1e}")
+def user_runs(repeat):
+    X, lengths = workload(*SHAPES["thesis 45 x 600 x 25"])
     # What a user runs: each library's own initialisation (hmmlearn: k-means with 10 inits;
-    # evoskill: k-means++ seeding) followed by the same 30 iterations.
+    # evoskill: k-means++ seeding) followed by the same iterations.
     times, _ = best_times({
         "hmmlearn": lambda: hmm.GaussianHMM(
             N_STATES, covariance_type="diag", n_iter=N_ITER, tol=-np.inf,
             implementation="scaling", random_state=0).fit(X, lengths),
         "evoskill": lambda: GaussianHMM(N_STATES, max_iter=N_ITER, tol=None,
-                                        random_state=0).fit(X, lengths)}, args.repeat)
+                                        random_state=0).fit(X, lengths)}, repeat)
     print(f" diag, initialisation included: hmmlearn {times['hmmlearn']:7.3f} s  evoskill "
           f"{times['evoskill']:6.3f} s  speed-up {times['hmmlearn'] / times['evoskill']:5.1f}x")
     for covariance in ("diag", "full"):
@@ -150,11 +168,23 @@ def main():
                                             tol=None, n_restarts=n,
                                             random_state=0).fit(X, lengths))
                 for n in (1, 10)}
-        times, _ = best_times(fits, args.repeat)
+        times, _ = best_times(fits, repeat)
         for n, fit in fits.items():
             print(f"{covariance:>5}: evoskill fit with {n:2d} restart(s) {times[n]:7.3f} s  "
                   f"peak memory {peak_memory(fit):6.1f} MiB")
         print(f"{covariance:>5}: 10 restarts / 1 restart = {times[10] / times[1]:.2f}x")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="timings are the best of N")
+    args = parser.parse_args()
+    with threadpool_limits(limits=1, user_api="blas"):
+        print(f"compiled kernels loaded in {warm_up():.2f} s (compiled if no cache was found)")
+        print(f"1. {N_STATES} states, {N_ITER} Baum-Welch iterations, same initial parameters")
+        per_iteration(args.repeat)
+        print("2. thesis shape, each library's own initialisation, restarts")
+        user_runs(args.repeat)
 
 
 if __name__ == "__main__":
