@@ -127,6 +127,7 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
     loglik = _start(log_b0, log_pi, alpha[0])
     if not np.isfinite(loglik):
         return loglik, True
+    mass = 1.0  # product of the scaling factors since the last logarithm taken
     for t in range(1, n):
         total = 0.0
         for j in range(H):
@@ -137,10 +138,14 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
             total += alpha[t, j]
         if total < UNDERFLOW:
             return loglik, True
+        inverse = 1.0 / total
         for j in range(H):
-            alpha[t, j] /= total
-        loglik += np.log(total)
-    return loglik, False
+            alpha[t, j] *= inverse
+        mass *= total
+        if mass < 1e-100:  # far above underflow, as every factor is above UNDERFLOW
+            loglik += np.log(mass)
+            mass = 1.0
+    return loglik + np.log(mass), False
 
 
 @_jit
@@ -170,13 +175,15 @@ def _scaled_backward(b, a, n, alpha, gamma, counts):
             norm += alpha[t, i] * value
         if norm < UNDERFLOW or beta_sum < UNDERFLOW:
             return False
+        inverse = 1.0 / norm
         for i in range(H):
-            weight = alpha[t, i] / norm
+            weight = alpha[t, i] * inverse
             gamma[t, i] = weight * beta[i]
             for j in range(H):
                 step_counts[i, j] += weight * ahead[j]
+        inverse = 1.0 / beta_sum
         for i in range(H):
-            beta[i] /= beta_sum
+            beta[i] *= inverse
     for i in range(H):
         for j in range(H):
             counts[i, j] += step_counts[i, j]

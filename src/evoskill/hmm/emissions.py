@@ -50,16 +50,24 @@ def _log_density_full(X, means, covars, out):
     cholesky = np.linalg.cholesky(covars)
     identity = np.eye(D)
     for k in range(K):
-        for c in range(C):
-            # ||L^-1 (x - mu)||^2 with Sigma = L L^T
-            whiten = linalg.solve_triangular(cholesky[k, c], identity, lower=True).T
-            projected = X @ whiten
-            projected -= means[k, c] @ whiten
-            out[k, :, c] = np.einsum("nd,nd->n", projected, projected)
+        # ||L^-1 (x - mu)||^2 with Sigma = L L^T: every component's whitening in one product
+        whiten = np.stack([linalg.solve_triangular(cholesky[k, c], identity, lower=True).T
+                           for c in range(C)])  # (C, D, D)
+        stacked = whiten.transpose(1, 0, 2).reshape(D, C * D)
+        offset = np.einsum("cd,cde->ce", means[k], whiten)
+        for rows in _chunks(X.shape[0]):
+            projected = (X[rows] @ stacked).reshape(-1, C, D)
+            projected -= offset
+            out[k, rows] = np.einsum("nce,nce->nc", projected, projected)
     log_det = 2.0 * np.log(np.diagonal(cholesky, axis1=-2, axis2=-1)).sum(axis=-1)
     out += D * LOG_2PI + log_det[:, None, :]
     out *= -0.5
     return out
+
+
+def _chunks(n_rows, size=4096):
+    """Row slices bounding the temporaries of the full-covariance products."""
+    return [slice(start, start + size) for start in range(0, n_rows, size)]
 
 
 def mixture_log_prob(log_components, log_weights):
@@ -90,11 +98,13 @@ def moments(grid, posterior, kind):
     if kind != "full":
         return occupancy, first, linear[..., D:2 * D]
     K, C = occupancy.shape
-    second = np.empty((K, C, D, D))
+    second = np.zeros((K, C * D, D))
     for k in range(K):
-        for c in range(C):
-            second[k, c] = (grid.X * posterior[k, :, c, None]).T @ grid.X
-    return occupancy, first, second
+        for rows in _chunks(grid.X.shape[0]):
+            X = grid.X[rows]
+            weighted = (posterior[k, rows, :, None] * X[:, None, :]).reshape(-1, C * D)
+            second[k] += weighted.T @ X
+    return occupancy, first, second.reshape(K, C, D, D)
 
 
 def maximise(occupancy, first, second, kind, min_covar):
