@@ -169,3 +169,24 @@ def test_kernels_work_where_no_cache_can_be_written():
             "print(_compiled._safe_log(np.array([0.0, 1.0])))")
     # No locator but the IPython one, which declines outside IPython: nowhere to cache.
     assert run_python(code, NUMBA_CACHE_LOCATOR_CLASSES="IPythonCacheLocator") == ["[-inf", "0.]"]
+
+
+@pytest.mark.parametrize("K", [1, 2])
+def test_shifted_emissions_agree(K):
+    rng = np.random.default_rng(K)
+    lengths = np.array([5, 3, 4])
+    T, S, H = lengths.max(), lengths.size, 3
+    log_hidden = rng.normal(scale=10.0, size=(K, T * S, H))
+    valid = (np.arange(T)[:, None] < lengths[None, :]).reshape(-1)
+    (fast_b, fast_shift), (ref_b, ref_shift) = both(
+        lambda: [a.copy() for a in kernels.shift_emissions(log_hidden, valid, S,
+                                                           kernels.Workspace())])
+    np.testing.assert_array_equal(fast_b, ref_b)
+    np.testing.assert_array_equal(fast_shift, ref_shift)
+    assert fast_b.shape == (T, K, S, H)
+    np.testing.assert_array_equal(fast_b.max(axis=-1)[valid.reshape(T, S)[:, None, :]
+                                                      .repeat(K, 1)], 0.0)
+    np.testing.assert_array_equal(fast_b[~valid.reshape(T, S)[:, None, :].repeat(K, 1)], 0.0)
+    np.testing.assert_allclose(fast_b + fast_shift.reshape(K, T, S, 1).transpose(1, 0, 2, 3),
+                               np.where(valid.reshape(T, 1, S, 1),
+                                        log_hidden.reshape(K, T, S, H).transpose(1, 0, 2, 3), 0))

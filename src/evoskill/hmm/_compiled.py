@@ -289,3 +289,24 @@ def viterbi(log_b, startprob, transmat, lengths, log_prob, paths):
         for t in range(n - 1, -1, -1):
             paths[t, s] = state
             state = backpointer[t, state]
+
+
+@_jit
+def shift_emissions(log_hidden, valid, log_b, shift):
+    """Time-major emissions (Tp, K, S, H) shifted by their per-row maximum; see
+    :func:`evoskill.hmm.kernels.shift_emissions`."""
+    Tp, K, S, H = log_b.shape
+    for k in range(K):
+        for t in range(Tp):
+            for s in range(S):
+                row = t * S + s
+                if not valid[row]:
+                    shift[k, row] = 0.0
+                    log_b[t, k, s] = 0.0
+                    continue
+                peak = log_hidden[k, row, 0]
+                for j in range(1, H):
+                    peak = max(peak, log_hidden[k, row, j])
+                shift[k, row] = peak
+                for j in range(H):
+                    log_b[t, k, s, j] = log_hidden[k, row, j] - peak

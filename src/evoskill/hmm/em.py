@@ -59,12 +59,8 @@ def shifted_emissions(params, grid, topology, kind, workspace):
     responsibilities within mixture states.
     """
     log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
-    shift = kernels.last_axis_max(log_hidden)
-    log_hidden -= shift[..., None]
-    if grid.has_padding:
-        log_hidden[:, ~grid.valid] = 0.0
-        shift[:, ~grid.valid] = 0.0
-    return grid.to_time_major(log_hidden), shift, responsibility
+    log_b, shift = kernels.shift_emissions(log_hidden, grid.valid, grid.n_sequences, workspace)
+    return log_b, shift, responsibility
 
 
 def loglikelihood(params, grid, topology, kind):

@@ -102,6 +102,30 @@ def _import_compiled():
     return _compiled
 
 
+def shift_emissions(log_hidden, valid, n_sequences, workspace):
+    """Emissions shifted by their maximum over hidden positions, time-major, 0 on padding.
+
+    ``log_hidden`` (K, rows, H) is laid out like a grid (row t * S + s), ``valid`` (rows,)
+    marks the rows holding samples.  Returns log_b (Tp, K, S, H), living in the workspace
+    until the next call, and the shifts (K, rows), 0 on padding.
+    """
+    K, rows, H = log_hidden.shape
+    log_b = workspace.array("log_b", (rows // n_sequences, K, n_sequences, H))
+    fast = compiled()
+    if fast is not None:
+        shift = np.empty((K, rows))
+        fast.shift_emissions(np.ascontiguousarray(log_hidden), np.ascontiguousarray(valid),
+                             log_b, shift)
+        return log_b, shift
+    shift = last_axis_max(log_hidden)
+    shifted = log_hidden - shift[..., None]
+    if not valid.all():
+        shifted[:, ~valid] = 0.0
+        shift[:, ~valid] = 0.0
+    log_b[:] = shifted.reshape(K, -1, n_sequences, H).transpose(1, 0, 2, 3)
+    return log_b, shift
+
+
 def loglikelihood(log_b, startprob, transmat, lengths):
     """Log-likelihood (K, S) of every lane by the scaled forward recursion.
 

@@ -37,10 +37,6 @@ class Grid:
     def padded(self) -> int:
         return int(self.lengths.max())
 
-    @property
-    def has_padding(self) -> bool:
-        return not self.valid.all()
-
     def gather(self, values):
         """(..., rows, F) -> (..., n, F) in the order of X."""
         return values[..., self.rows, :]
@@ -49,12 +45,6 @@ class Grid:
         """(K, rows) -> (K, S), padding ignored (it must hold zeros)."""
         K = values.shape[0]
         return values.reshape(K, self.padded, self.n_sequences).sum(axis=1)
-
-    def to_time_major(self, values):
-        """(K, rows, H) -> contiguous (padded, K, S, H) for the kernels."""
-        K, _, H = values.shape
-        grid = values.reshape(K, self.padded, self.n_sequences, H)
-        return np.ascontiguousarray(grid.transpose(1, 0, 2, 3))
 
     def from_time_major(self, values):
         """(padded, K, S, H) -> (K, rows, H)."""
