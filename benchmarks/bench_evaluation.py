@@ -9,9 +9,12 @@ implementation="scaling")`` fit on the candidate's preprocessed features, on two
 - few long recordings: two recordings of 14,000 and 7,000 samples x 6 channels drawn from a
   6-state HMM, candidate = all groups, 6 states.
 
-Everything runs with one BLAS thread (as in the search: one worker process per core); the
-timings are the median of ``--repeat`` rounds, each contender run in turn.  The compiled
-kernels are loaded (or compiled, without a cache) before timing; that time is printed apart.
+Everything runs with one thread (BLAS and OpenMP, as in the search: one worker process per
+core); times are CPU seconds of this process (``time.process_time``, which other load on the
+machine disturbs far less than wall time), the median of ``--repeat`` rounds, each contender
+run in turn.  The compiled
+kernels are loaded from their cache before timing; that time, and the time a fresh process
+takes to compile them without a cache, are printed apart.
 The ratio evaluation / hmmlearn fit is the figure of merit (target <= 0.25).
 
 Run: python benchmarks/bench_evaluation.py [--repeat N]
@@ -20,8 +23,13 @@ Run: python benchmarks/bench_evaluation.py [--repeat N]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from hmmlearn import hmm
@@ -65,17 +73,30 @@ def warm_up():
     """Load (or compile) the compiled kernels; returns the seconds it took."""
     start = time.perf_counter()
     X = np.random.default_rng(0).normal(size=(50, 2))
-    GaussianHMM(2, max_iter=2).fit(X, [30, 20]).predict(X, [30, 20])
+    model = GaussianHMM(2, max_iter=2).fit(X, [30, 20])
+    model.predict(X, [30, 20])
+    model.score(X, [30, 20])
     return time.perf_counter() - start
+
+
+def compile_seconds():
+    """Seconds a fresh process needs to compile the kernels without any cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        code = ("import bench_evaluation; "
+                "print(bench_evaluation.warm_up())")
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              check=True, cwd=Path(__file__).parent,
+                              env={**os.environ, "NUMBA_CACHE_DIR": cache})
+    return float(done.stdout.split()[-1])
 
 
 def median_times(runs, repeat):
     times = {name: [] for name in runs}
     for _ in range(repeat):
         for name, run in runs.items():
-            start = time.perf_counter()
+            start = time.process_time()
             run()
-            times[name].append(time.perf_counter() - start)
+            times[name].append(time.process_time() - start)
     return {name: statistics.median(values) for name, values in times.items()}
 
 
@@ -111,8 +132,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="timings are the median of N")
     args = parser.parse_args()
-    with threadpool_limits(limits=1, user_api="blas"):
-        print(f"compiled kernels loaded in {warm_up():.2f} s (compiled if no cache was found)")
+    with threadpool_limits(limits=1):
+        print(f"compiled kernels: {compile_seconds():.1f} s to compile without a cache (once per "
+              f"install), {warm_up():.2f} s to load them from the cache in this process")
         compare("builtin:robonaut SF+SM+T", load_dataset("builtin:robonaut"),
                 Candidate(("SF", "SM", "T"), n_states=N_STATES, topology="ergodic"), args.repeat)
         dataset = long_recordings()

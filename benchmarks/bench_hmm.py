@@ -6,11 +6,13 @@
    - thesis (issue 4): 45 sequences x 600 samples x 25 dimensions;
    - long recordings: two sequences of 14,000 and 7,000 samples x 6 dimensions.
    evoskill runs with its compiled kernels and with its numpy recursions
-   (``kernels.BACKEND = "numpy"``); everything runs with one BLAS thread, as in the search
-   (one worker process per core).  Targets: diag >= 8x, full >= 15x.
+   (``kernels.BACKEND = "numpy"``); everything runs with one thread, as in the search (one
+   worker process per core).  Targets: diag >= 8x, full >= 15x.
 2. What a user runs (each library's own initialisation) and the cost of restarts.
 
-The compiled kernels are loaded (or compiled) before any timing; that time is printed.
+Times are CPU seconds of this process (``time.process_time``; one thread, so on an idle
+machine they equal wall time), which other load on the machine disturbs far less than wall
+time.  The compiled kernels are loaded (or compiled) before any timing; that time is printed.
 
 Run: python benchmarks/bench_hmm.py [--repeat N]
 """
@@ -100,16 +102,16 @@ def warm_up():
 
 
 def best_times(fits, repeat, budget=60.0):
-    """Best wall time of each named fit over up to ``repeat`` rounds run in turn, so that
+    """Best CPU time of each named fit over up to ``repeat`` rounds run in turn, so that
     load from other processes falls on every contender alike (fewer rounds once ``budget``
     seconds are spent).  Returns the times and the last model of each fit."""
     best = {name: np.inf for name in fits}
     models, spent = {}, 0.0
     for _ in range(repeat):
         for name, fit in fits.items():
-            start = time.perf_counter()
+            start = time.process_time()
             models[name] = fit()
-            elapsed = time.perf_counter() - start
+            elapsed = time.process_time() - start
             best[name], spent = min(best[name], elapsed), spent + elapsed
         if spent > budget:
             break
@@ -179,7 +181,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="timings are the best of N")
     args = parser.parse_args()
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=1):
         print(f"compiled kernels loaded in {warm_up():.2f} s (compiled if no cache was found)")
         print(f"1. {N_STATES} states, {N_ITER} Baum-Welch iterations, same initial parameters")
         per_iteration(args.repeat)

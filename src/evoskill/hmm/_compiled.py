@@ -230,7 +230,8 @@ def forward_backward(log_b, startprob, transmat, lengths, gamma, xi_sum, loglik)
                                                 xi_sum[k])
             loglik[k, s] = ll
             for t in range(n):
-                gamma[t, k, s] = lane_gamma[t]
+                for j in range(H):
+                    gamma[t, k, s, j] = lane_gamma[t, j]
         for i in range(H):
             for j in range(H):
                 xi_sum[k, i, j] += a[i, j] * counts[i, j]
