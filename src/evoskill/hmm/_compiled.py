@@ -23,8 +23,7 @@ if "numba" not in sys.modules:  # numba reads its thread count once, at import
 import numba
 import numpy as np
 
-TINY = np.finfo(float).tiny
-UNDERFLOW = 1e-200
+from .kernels import UNDERFLOW
 
 
 def _jit(function):

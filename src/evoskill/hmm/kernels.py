@@ -1,27 +1,29 @@
 """Forward-backward and Viterbi recursions batched over restarts and sequences.
 
 Arrays are time-major ``(Tp, K, S, H)``: Tp steps (sequences padded to the longest), K
-parameter sets (restarts), S sequences, H hidden positions.  The forward recursion and the
-backward one (run in reversed time) share one Python loop: each step is one matrix product
-and one multiplication on a contiguous ``(K, S, 2H)`` slab holding both, so the per-step
-interpreter cost -- which dominates for a few states -- is paid once for every restart,
-sequence and direction.  Padding carries the log-emission 0
-(emission probability 1 in every state): since transition rows sum to 1 the forward mass, and
-hence the likelihood, is unchanged by padding, and the backward variable is 1 at every
-sequence's true end, so the recursions need no masks; callers mask padded posteriors.
+parameter sets (restarts), S sequences, H hidden positions; a lane is one (restart,
+sequence).  Padding carries the log-emission 0 and gets the posterior 0.  Emissions are passed
+shifted per sample by their maximum over states (``log_b <= 0``, the caller adds the shifts
+back to the log-likelihood), so with scaling (Rabiner 1989, sec. V.A) the forward mass only
+shrinks between rescalings.  A lane whose mass falls below ``UNDERFLOW`` between rescalings
+-- e.g. a sequence that no allowed path explains -- is flagged and recomputed in log space,
+which is exact for any range.
 
-Emissions are passed shifted per sample by their maximum over states (``log_b <= 0``, the
-caller adds the shifts back to the log-likelihood), so with scaling (Rabiner 1989, sec. V.A)
-the forward mass only shrinks between rescalings.  Rescaling every ``RESCALE_EVERY`` steps
-instead of every step saves most of the per-step cost; posteriors are normalised per step, so
-they do not depend on the scaling at all.  A lane (restart, sequence) whose mass falls below
-``UNDERFLOW`` between rescalings -- e.g. a sequence that no allowed path explains -- is flagged
-and recomputed in log space, which is exact for any range.
+Two implementations give the same results, up to round-off:
 
-Two implementations give the same results: compiled kernels (numba, :mod:`._compiled`,
-the default) that loop over time inside one compiled function, and the numpy recursions
-below.  ``EVOSKILL_KERNELS=numpy`` in the environment (read at import) or
-``kernels.BACKEND = "numpy"`` selects the numpy ones.
+* compiled kernels (numba, :mod:`evoskill.hmm._compiled`, the default): each lane's time
+  loop runs inside one compiled function, over the lane's true length, rescaled every step;
+* the numpy recursions below: the forward recursion and the backward one (run in reversed
+  time) share one Python loop, each step one matrix product and one multiplication on a
+  contiguous ``(K, S, 2H)`` slab holding both, so the per-step interpreter cost is paid once
+  for every lane and direction.  On padding (emission probability 1 in every state) the
+  forward mass is unchanged, since transition rows sum to 1, and the backward variable is 1
+  at every sequence's true end, so the recursions need no masks.  Rescaling every
+  ``RESCALE_EVERY`` steps instead of every step saves most of the per-step cost; posteriors
+  are normalised per step, so they do not depend on the scaling.
+
+``EVOSKILL_KERNELS=numpy`` in the environment (read at import) or ``kernels.BACKEND =
+"numpy"`` selects the numpy recursions.
 """
 
 from __future__ import annotations

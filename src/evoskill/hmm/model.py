@@ -87,9 +87,10 @@ class GaussianHMM(BaseEstimator):
 
     Notes
     -----
-    All sequences and restarts are processed together: the forward-backward recursion is one
-    Python loop over time steps acting on (restarts x sequences x states) arrays (see
-    :mod:`evoskill.hmm.kernels`), emission densities and moments are single matrix products.
+    All sequences and restarts are processed together: the forward-backward recursion runs in
+    compiled kernels over (restarts x sequences) lanes, or, with ``EVOSKILL_KERNELS=numpy``,
+    as one numpy loop over time steps (see :mod:`evoskill.hmm.kernels`); emission densities
+    and moments are single matrix products.
     Fitting and scoring run with one BLAS thread (threadpoolctl): the products are small,
     and the search runs candidates in parallel processes.
     """
