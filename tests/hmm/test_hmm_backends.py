@@ -158,6 +158,12 @@ def test_unknown_kernels_name_is_a_clear_error(monkeypatch):
                               np.full((1, 2, 2), 0.5), np.array([2]))
 
 
+def test_both_implementations_flag_underflow_alike():
+    from evoskill.hmm import _compiled
+
+    assert _compiled.UNDERFLOW == kernels.UNDERFLOW
+
+
 def test_compiled_kernels_use_one_thread():
     code = "import evoskill.hmm._compiled, numba; print(numba.config.NUMBA_NUM_THREADS)"
     assert run_python(code) == ["1"]

@@ -23,7 +23,7 @@ if "numba" not in sys.modules:  # numba reads its thread count once, at import
 import numba
 import numpy as np
 
-from .kernels import UNDERFLOW
+UNDERFLOW = 1e-200  # the threshold of evoskill.hmm.kernels (this module must not import it)
 
 
 def _jit(function):
