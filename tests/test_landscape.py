@@ -110,11 +110,13 @@ def test_failed_candidates_sink_and_keep_their_reason(tmp_path):
 
 
 def test_an_existing_table_is_refused_unless_overwriting(tmp_path):
+    from evoskill.cli.outputs import check_output
+
     path = tmp_path / "landscape.csv"
     path.write_text("old")
     with pytest.raises(EvoskillError, match="already exists"):
-        landscape.check_output(path, overwrite=False)
-    landscape.check_output(path, overwrite=True)
+        check_output(path, force=False)
+    check_output(path, force=True)
 
 
 def test_the_top_entries_are_aligned():

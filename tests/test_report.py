@@ -1,5 +1,6 @@
 import re
 import shutil
+from dataclasses import asdict
 import subprocess
 from pathlib import Path
 
@@ -9,7 +10,8 @@ from evoskill.cli import main
 from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Score
 from evoskill.report import write_report
-from evoskill.search.store import GENERATION_COLUMNS, METRICS, RunFolder
+from evoskill.search.run import RunState
+from evoskill.search.store import GENERATION_COLUMNS, METRICS, RunFolder, sha256_file
 
 CHROMIUM = shutil.which("chromium")
 SEARCH = """
@@ -39,12 +41,16 @@ def fake_run(root: Path, wiping_path: Path, automaton, algorithm: str) -> Path:
         Score(Candidate(("force",), 3, "ergodic"), 0.08, {m: 0.9 if m == "symmetry" else 0.3 for m in METRICS}, 3, 5, 0.6),
     ]
     folder.append_evaluations(1, others)
-    folder.append_evaluations(2, [best, others[0]])
+    extent = folder.append_evaluations(2, [best, others[0]])
     log = [
         dict(zip(GENERATION_COLUMNS, (1, 3, 0, 0.08, 0.043, 0.9, 2.0, others[2].candidate.key()))),
         dict(zip(GENERATION_COLUMNS, (2, 1, 1, best.fitness, 0.09, 0.7, 1.0, best.candidate.key()))),
     ]
     folder.write_generations(log)
+    folder.checkpoints.save(asdict(RunState(
+        sha256_file(folder.search_file), 2, [], {}, {}, log, {"key": best.candidate.key(), "fitness": best.fitness},
+        0, 3.0, extent, "generations",
+    )))
     if algorithm == "nsga2":
         folder.write_pareto([(2, best), (1, others[2])])
     automaton.save(folder.best_dir / "automaton.json")

@@ -58,10 +58,12 @@ def test_classify_accepts_training_recordings_and_rejects_noise(wiping, wiping_a
     assert table["explained_by"].iloc[4] == "rejected"
 
 
-def test_classify_command_prints_one_line_per_recording(saved, wiping_path, capsys):
-    assert main(["classify", str(saved), str(saved), str(wiping_path)]) == 0
+def test_classify_command_prints_one_line_per_recording(saved, wiping_path, tmp_path, capsys):
+    copy = tmp_path / "copy.json"
+    copy.write_bytes(saved.read_bytes())
+    assert main(["classify", str(saved), str(copy), str(wiping_path)]) == 0
     out = capsys.readouterr().out
-    assert out.count(str(saved)) >= 2  # duplicate names are told apart by their paths
+    assert out.count(str(saved)) >= 2 and out.count(str(copy)) >= 2  # same names: told apart by their paths
     assert all(name in out for name in ["demo01", "demo02", "demo03", "demo04"]) and "rejected 0" in out
 
 

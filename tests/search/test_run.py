@@ -102,7 +102,7 @@ def test_damaged_checkpoints_are_refused_with_a_clear_message(folder, reference,
 def test_an_existing_run_folder_is_never_overwritten(folder, reference, capsys):
     before = outcome(reference)
     assert main(["run", str(folder / "small.toml"), "--out", str(reference)]) == 1
-    assert "already exists" in capsys.readouterr().err
+    assert f"already holds this run; continue it with `evoskill resume {reference}`" in capsys.readouterr().err
     other = write_search(folder, generations=2, name="other.toml")
     assert main(["run", str(other), "--out", str(reference)]) == 1
     assert "another search file" in capsys.readouterr().err

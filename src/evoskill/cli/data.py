@@ -6,15 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
+from evoskill.cli.outputs import check_output, count, dataset_inputs
+
 
 def add_commands(commands) -> None:
     simulate = commands.add_parser(
         "simulate", help="write the simulated Robonaut reach-and-grasp dataset to a folder"
     )
-    simulate.add_argument("out_dir", metavar="OUT_DIR")
+    simulate.add_argument("out_dir", metavar="OUT_DIR", help="new folder, created with its parent folders")
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     simulate.add_argument(
-        "--force", action="store_true", help="replace OUT_DIR if it already holds a dataset"
+        "--force", action="store_true", help="replace OUT_DIR if it holds a dataset (never any other folder or file)"
     )
     simulate.set_defaults(handler=_simulate)
 
@@ -26,7 +28,7 @@ def add_commands(commands) -> None:
     land.add_argument("--out", metavar="CSV", help="output table (default results/<search name>/landscape.csv)")
     land.add_argument("--workers", type=int, metavar="N", help="parallel worker processes")
     land.add_argument("--sample", type=int, metavar="N", help="evaluate a seeded random sample of N candidates")
-    land.add_argument("--top", type=int, default=10, metavar="N", help="entries to print (default 10)")
+    land.add_argument("--top", type=count(0), default=10, metavar="N", help="entries to print (default 10)")
     land.add_argument("--seed", type=int, metavar="N", help="run seed (evaluations and sampling)")
     land.add_argument("--states", type=int, nargs=2, metavar=("MIN", "MAX"), help="state range of the grid")
     land.add_argument("--force", action="store_true", help="replace an existing output table")
@@ -51,7 +53,7 @@ def _landscape(args: argparse.Namespace) -> int:
         landscape_states=None if args.states is None else tuple(args.states),
     )
     out = Path(args.out) if args.out else landscape.default_output(spec)
-    landscape.check_output(out, overwrite=args.force)
+    check_output(out, force=args.force, inputs=[spec.path, *dataset_inputs(spec.dataset)], default=args.out is None)
     size = landscape.grid_size(spec.landscape_space())
     count = size if spec.landscape.sample is None else min(size, spec.landscape.sample)
     print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)")

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from evoskill.cli.outputs import check_output, count
 
 COMMANDS = {
     "run": "launch a search from a search file",
@@ -18,7 +21,8 @@ def add_commands(commands) -> None:
     run = commands.add_parser("run", help=COMMANDS["run"])
     run.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML)")
     run.add_argument("--dataset", metavar="PATH", help="dataset folder or builtin:NAME (overrides the file)")
-    run.add_argument("--out", metavar="RUN_DIR", help="run folder (default results/<search name>)")
+    run.add_argument("--out", metavar="RUN_DIR",
+                     help="new run folder, created with its parent folders (default results/<search name>)")
     run.add_argument("--seed", type=int, metavar="N", help="run seed")
     run.add_argument("--population", type=int, metavar="N", help="population size")
     _add_limit_options(run)
@@ -43,6 +47,7 @@ def add_commands(commands) -> None:
     export.add_argument("run_dir", metavar="RUN_DIR")
     export.add_argument("--format", choices=("json", "dot"), default="json", help="output format (default json)")
     export.add_argument("-o", "--output", metavar="FILE", help="output file (default RUN_DIR/best/automaton.FORMAT)")
+    export.add_argument("--force", action="store_true", help="replace an existing output file")
     export.set_defaults(handler=_export)
 
 
@@ -82,24 +87,37 @@ def _run(args: argparse.Namespace) -> int:
             ("backend", args.backend), ("scheduler", args.scheduler),
         ) if value is not None
     } | _limits(args)
-    spec = with_overrides(spec, **overrides)  # validated before the folder is made
+    spec = with_overrides(spec, **overrides)
+    _check_scheduler(spec)  # everything validated before the folder is made
     out = Path(args.out) if args.out else Path("results") / spec.name
-    folder = create(spec, Path(args.search_file), out, overrides)
+    folder = create(spec, Path(args.search_file), out, overrides, dataset)
     return _search(folder, args, dataset)
 
 
 def _resume(args: argparse.Namespace) -> int:
+    from evoskill.search.config import with_overrides
     from evoskill.search.store import RunFolder
 
     folder = RunFolder(args.run_dir)
     limits = _limits(args)
+    folder.check()  # everything validated before run.json takes the new limits
+    _check_scheduler(with_overrides(folder.spec(), **limits, workers=args.workers, backend=args.backend,
+                                    scheduler=args.scheduler))
+    dataset = folder.dataset()
     if limits:
         with folder.lock():  # not while another process runs it
             folder.update_overrides(limits)
-    return _search(folder, args)
+    return _search(folder, args, dataset)
 
 
-def _search(folder, args: argparse.Namespace, dataset=None) -> int:
+def _check_scheduler(spec) -> None:
+    from evoskill.errors import EvoskillError
+
+    if spec.scheduler is not None and spec.backend != "dask":
+        raise EvoskillError(f"a Dask scheduler ({spec.scheduler}) is used only with --backend dask (backend is {spec.backend})")
+
+
+def _search(folder, args: argparse.Namespace, dataset) -> int:
     from evoskill.search.config import with_overrides
     from evoskill.search.progress import Console
     from evoskill.search.run import Search
@@ -107,10 +125,9 @@ def _search(folder, args: argparse.Namespace, dataset=None) -> int:
 
     console = Console(quiet=args.quiet)
     spec = with_overrides(folder.spec(), workers=args.workers, backend=args.backend, scheduler=args.scheduler)
-    dataset = dataset or folder.dataset()
     options = spec.search
     console.message(
-        f"{spec.name}: {options.algorithm}, population {options.population}, {options.generations} generations, "
+        f"{spec.name}: {options.algorithm}, population {options.population}, {_plural(options.generations, 'generation')}, "
         f"on {dataset!r}; {spec.workers} worker(s) ({spec.backend}); run folder {folder.path}"
     )
     search = Search(folder, dataset, console)
@@ -157,7 +174,7 @@ def _status(args: argparse.Namespace) -> int:
     spec = folder.spec()
     body, note = folder.checkpoint()
     if note:
-        print(f"warning: {note}")
+        print(f"evoskill status: warning: {note}", file=sys.stderr)
     if folder.is_running():
         state = "running"
     elif body["finished"]:
@@ -187,9 +204,14 @@ def _export(args: argparse.Namespace) -> int:
     folder = RunFolder(args.run_dir)
     folder.spec()  # a clear error for a folder that is no run
     path = Path(args.output) if args.output else default_path(folder, args.format)
+    check_output(path, force=args.force, inputs=folder.records(), default=args.output is None)
     try:
         export_best(folder, {args.format: path})
     except ImportError as error:
         raise EvoskillError(f"the automaton export is not available in this installation ({error})") from None
     print(f"wrote the best automaton ({args.format}) to {path}")
     return 0
+
+
+def _plural(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"

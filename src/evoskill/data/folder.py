@@ -55,6 +55,16 @@ def load_folder(root: str | os.PathLike, *, nan_policy: str | None = None) -> Da
     return finish_dataset(spec.name, spec.groups, recordings, spec.preprocess, spec.metadata)
 
 
+def folder_files(root: str | os.PathLike) -> list[Path]:
+    """The files loading the folder reads: dataset.toml and every table it names (resolved)."""
+    root = Path(root).expanduser().resolve()
+    if root.name == "dataset.toml":
+        root = root.parent
+    if not (root / "dataset.toml").is_file():
+        return []
+    return [root / "dataset.toml", *(s.path for r in read_spec(root).recordings for s in r.streams)]
+
+
 def assemble_recording(
     name: str,
     location: int | str,

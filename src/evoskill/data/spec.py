@@ -102,6 +102,7 @@ class DatasetSpec:
 
 def read_spec(root: Path) -> DatasetSpec:
     """Parse and validate ``root/dataset.toml``; every error names the file and the entry."""
+    root = root.resolve()
     toml_path = root / "dataset.toml"
     doc = read_toml(toml_path, DatasetError, "a dataset folder needs a dataset.toml")
     where = str(toml_path)
@@ -308,7 +309,7 @@ def _streams(entry: dict, root: Path, default_rate, stream_rates, here: str):
     for name, relative in files.items():
         if not isinstance(relative, str):
             raise DatasetError(f"{here}: file of stream '{name}' must be a path string")
-        path = (root / relative).resolve()
+        path = _inside(root, relative, here)
         if not path.is_file():
             siblings = [str(p.relative_to(root)) for p in path.parent.glob("*")] if path.parent.is_dir() else []
             raise DatasetError(
@@ -318,3 +319,20 @@ def _streams(entry: dict, root: Path, default_rate, stream_rates, here: str):
             raise DatasetError(f"{here}: file '{relative}' must be a .csv or .parquet table")
         streams.append(StreamSpec(name, path, rates[name]))
     return tuple(streams)
+
+
+def _inside(root: Path, relative: str, here: str) -> Path:
+    """The resolved path of a table named in dataset.toml; it must lie inside the dataset folder.
+
+    Absolute paths are refused, and so are '..' and symlinks that lead out of the folder: a
+    dataset.toml from someone else must not pull other files of the machine into a run.
+    """
+    if Path(relative).is_absolute():
+        raise DatasetError(f"{here}: file '{relative}' is an absolute path; name tables relative to the dataset folder {root}")
+    path = (root / relative).resolve()
+    if path == root or not path.is_relative_to(root):
+        raise DatasetError(
+            f"{here}: file '{relative}' leads outside the dataset folder {root} (to {path}); "
+            "a dataset may only read files inside its folder"
+        )
+    return path

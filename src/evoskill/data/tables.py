@@ -61,8 +61,8 @@ def read_table(
         if np.any(steps <= 0):
             row = int(np.argmax(steps <= 0)) + 1
             raise DatasetError(
-                f"{shown_as}: column '{time_column}', row {_row(row)}: time {time[row]!r} does "
-                f"not increase (previous row has {time[row - 1]!r}); expected seconds, strictly "
+                f"{shown_as}: column '{time_column}', row {_row(row)}: time {float(time[row])!r} does "
+                f"not increase (previous row has {float(time[row - 1])!r}); expected seconds, strictly "
                 "increasing"
             )
     return Table(columns, np.ascontiguousarray(values), time, labels)
@@ -84,6 +84,9 @@ def _read_frame(path: Path, shown_as: str) -> pd.DataFrame:
         except Exception as error:  # pyarrow raises several unrelated types for bad files
             raise DatasetError(f"{shown_as}: not a readable Parquet file: {error}") from None
     try:
+        header = pd.read_csv(path, skipinitialspace=True, header=None, nrows=1, dtype=str).iloc[0]
+        if header.duplicated().any():  # read_csv would rename the second 'qi' to 'qi.1' silently
+            raise DatasetError(f"{shown_as}: column '{header[header.duplicated()].iloc[0]}' appears twice in the header")
         return pd.read_csv(path, skipinitialspace=True)
     except pd.errors.EmptyDataError:
         raise DatasetError(f"{shown_as}: the file is empty (no header, no data)") from None
@@ -144,7 +147,7 @@ def _labels(series: pd.Series, shown_as: str, column: str) -> np.ndarray:
         if fractional.any():
             row = int(np.argmax(fractional))
             raise DatasetError(
-                f"{shown_as}: column '{column}', row {_row(row)}: label {values[row]!r} is "
+                f"{shown_as}: column '{column}', row {_row(row)}: label {float(values[row])!r} is "
                 "not an integer; labels are integer or text segment ids"
             )
         return values.astype(np.int64)

@@ -30,21 +30,33 @@ def write_table(path: Path, table: Table, time_column: str = "time", label_colum
 def write_folder(out_dir: str | os.PathLike, fill: Callable[[Path], None], overwrite: bool) -> Path:
     """Let ``fill`` write into a temporary folder beside ``out_dir``, then move it into place.
 
-    An interrupted write leaves no half-written dataset behind.
+    An interrupted write leaves no half-written dataset behind. ``overwrite`` replaces a dataset
+    folder (one holding dataset.toml) and nothing else: any other file or folder is refused.
+    Missing parent folders are created.
     """
     target = Path(out_dir).expanduser().resolve()
-    if target.exists() and not overwrite:
-        raise DatasetError(f"{target} already exists; choose another folder or pass --force")
+    if target.exists() or target.is_symlink():
+        if not overwrite:
+            raise DatasetError(f"{target} already exists; choose another folder or pass --force")
+        if target.is_symlink() or not (target / "dataset.toml").is_file():
+            raise DatasetError(f"{target} is not a dataset folder (no dataset.toml); --force replaces only a dataset folder")
     target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    except OSError as error:  # name the folder the user asked for, not the temporary one
+        raise OSError(error.errno, error.strerror, str(target)) from None
+    old = staging.with_name(staging.name + ".old")
     try:
         fill(staging)
         if target.exists():
-            shutil.rmtree(target)
+            target.rename(old)
         staging.rename(target)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        if old.exists() and not target.exists():
+            old.rename(target)
         raise
+    shutil.rmtree(old, ignore_errors=True)
     return target
 
 

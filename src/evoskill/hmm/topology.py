@@ -19,6 +19,7 @@ import numpy as np
 from evoskill.validation import check_int
 
 TOPOLOGY_NAMES = ("ergodic", "left-right", "bakis", "cyclic", "symmetric")
+MAX_STATES = 1000  # far beyond any skill model; guards the n x n masks against absurd sizes
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +103,7 @@ class Topology:
 
 def ergodic(n_states: int) -> Topology:
     """Every transition and every start state allowed (the thesis' default model)."""
-    n = check_int(n_states, "n_states", 1)
+    n = _check_n(n_states)
     return Topology("ergodic", np.ones((n, n), bool), np.ones(n, bool), np.arange(n))
 
 
@@ -130,7 +131,7 @@ def symmetric(n_states: int) -> Topology:
     The hidden chain has ``2 * n_states - 1`` positions; position h emits state
     ``min(h, 2 * n_states - 2 - h)``.
     """
-    n = check_int(n_states, "n_states", 1)
+    n = _check_n(n_states)
     n_hidden = 2 * n - 1
     chain = _chain("symmetric", n_hidden, skips=(1,))
     positions = np.arange(n_hidden)
@@ -170,10 +171,18 @@ def make_topology(spec, n_states: int) -> Topology:
 
 
 def _chain(name: str, n_states: int, skips) -> Topology:
-    n = check_int(n_states, "n_states", 1)
+    n = _check_n(n_states)
     transitions = np.eye(n, dtype=bool)
     for skip in skips:
         transitions |= np.eye(n, k=skip, dtype=bool)
     start = np.zeros(n, bool)
     start[0] = True
     return Topology(name, transitions, start, np.arange(n), "forward")
+
+
+def _check_n(n_states) -> int:
+    """A positive state count of at most MAX_STATES, checked before an n x n mask is allocated."""
+    n = check_int(n_states, "n_states", 1)
+    if n > MAX_STATES:
+        raise ValueError(f"n_states must be at most {MAX_STATES}, got {n}")
+    return n

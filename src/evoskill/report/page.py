@@ -23,7 +23,6 @@ from evoskill.atomic import write_atomic
 from evoskill.automaton import Automaton
 from evoskill.cluster import FCM
 from evoskill.cluster.validity import validity_curve
-from evoskill.data import load_dataset
 from evoskill.search.store import METRICS, RunFolder, RunFolderError
 
 from . import figures
@@ -65,7 +64,7 @@ def write_report(run: str | os.PathLike, out: str | os.PathLike | None = None,
     if not path.exists():
         raise RunFolderError(f"{path} does not exist; write it with `evoskill export {folder.path}`")
     automaton = Automaton.load(path)
-    data = load_dataset(dataset) if dataset is not None else folder.dataset()
+    data = folder.dataset(dataset)  # checked against the run's fingerprint
     decoded = automaton.decode(data)
     generations, evaluations = folder.generations(), folder.evaluations()
     sections = [

@@ -22,7 +22,6 @@ from evoskill.atomic import write_atomic
 from evoskill.candidate import CANDIDATE_COLUMNS as CANDIDATE_FIELDS
 from evoskill.candidate import GENES, Candidate, options, to_row
 from evoskill.data import Dataset
-from evoskill.errors import EvoskillError
 from evoskill.fitness import DEFAULT_WEIGHTS, Score, Settings
 from evoskill.search.config import SearchSpec
 from evoskill.search.genome import GenomeSpace
@@ -87,12 +86,6 @@ def ranked(scores: Sequence[Score]) -> list[Score]:
 # -- output -----------------------------------------------------------------------------
 def default_output(spec: SearchSpec) -> Path:
     return Path("results") / spec.name / "landscape.csv"
-
-
-def check_output(path: Path, overwrite: bool) -> None:
-    """Refuse an existing table before hours of evaluation, unless asked to replace it."""
-    if path.exists() and not overwrite:
-        raise EvoskillError(f"{path} already exists; choose another --out or pass --force")
 
 
 def metric_names(scores: Sequence[Score]) -> list[str]:

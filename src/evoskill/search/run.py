@@ -26,7 +26,7 @@ from evoskill.search.nsga2 import pareto_front
 from evoskill.search.parallel import Evaluator
 from evoskill.search.progress import Console
 from evoskill.search.signals import StopSignals
-from evoskill.search.store import RunFolder, sha256_file
+from evoskill.search.store import RunFolder, dataset_fingerprint, sha256_file
 
 
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
@@ -51,10 +51,11 @@ class RunState:
     finished: str | None = None  # why the run stopped: generations | stagnation | time limit
 
 
-def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict) -> RunFolder:
+def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict, dataset: Dataset) -> RunFolder:
     """A new run folder and its first checkpoint (the initial population, not yet evaluated)."""
     info = {
         "name": spec.name, "search_file": str(search_file.resolve()), "dataset": spec.dataset,
+        "dataset_sha256": dataset_fingerprint(dataset),
         "groups": list(spec.genome.groups), "overrides": overrides, "evoskill_version": __version__,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
@@ -103,7 +104,7 @@ class Search:
             self.engine.restore(self.state.engine)
         self.rng.bit_generator.state = self.state.rng
         self.folder.truncate_evaluations(self.state.evaluations)
-        self.cache = {s.candidate.key(): (g, s) for g, s in self.folder.read_scores(self.state.evaluations["bytes"])}
+        self.cache = {s.candidate.key(): (g, s) for g, s in self.folder.read_scores(self.state.evaluations)}
 
     def _apply_limits(self, signals: StopSignals) -> None:
         """Limits changed since the checkpoint: reopen a finished run, or finish one now.

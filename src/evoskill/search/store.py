@@ -3,7 +3,8 @@
 Layout (docs/runs.md documents it for users and the report):
 
     search.toml            frozen copy of the search file, byte for byte
-    run.json               what the command line added: resolved dataset and groups, overrides
+    run.json               what the command line added: resolved dataset and groups, overrides,
+                           the dataset's fingerprint
     checkpoint.json        the latest checkpoint (evoskill.search.checkpoint)
     checkpoint.prev.json   the one before it
     evaluations.csv        every evaluation, appended once per generation
@@ -26,6 +27,7 @@ from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from evoskill.atomic import write_atomic
@@ -50,6 +52,18 @@ def sha256_file(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def dataset_fingerprint(dataset: Dataset) -> str:
+    """SHA-256 of everything a run computes from: the groups, the preprocessing defaults and every
+    recording's name, position, columns, rate and arrays (not the dataset's name or metadata)."""
+    digest = hashlib.sha256(json.dumps([dataset.groups, dataset.preprocess], sort_keys=True).encode())
+    for r in dataset.recordings:
+        digest.update(json.dumps([r.name, r.location, r.repetition, r.columns, r.rate_hz]).encode())
+        for array in (r.values, r.time, r.labels):
+            array = None if array is None else np.ascontiguousarray(array)
+            digest.update(b"none" if array is None else f"{array.dtype.str}{array.shape}".encode() + array.tobytes())
+    return digest.hexdigest()
+
+
 class RunFolder:
     """One run folder. Reading needs no dataset; the engines also write through it."""
 
@@ -71,13 +85,15 @@ class RunFolder:
         An existing folder is refused: it may hold hours of work.
         """
         folder = cls(path)
-        if folder.path.exists():
+        if folder.path.exists() or folder.path.is_symlink():
+            if not folder.run_file.is_file():
+                raise RunFolderError(f"{folder.path} already exists and is not a run folder; choose another --out")
             if folder.search_file.exists() and folder.search_file.read_bytes() != search_file.read_bytes():
                 raise RunFolderError(
                     f"{folder.path} holds a run of another search file; choose another --out"
                 )
             raise RunFolderError(
-                f"{folder.path} already exists; continue it with `evoskill resume {folder.path}` "
+                f"{folder.path} already holds this run; continue it with `evoskill resume {folder.path}` "
                 "or choose another --out"
             )
         folder.path.mkdir(parents=True)
@@ -90,6 +106,9 @@ class RunFolder:
     # -- reading --------------------------------------------------------------------------
     def info(self) -> dict:
         """run.json, checked against the frozen search file."""
+        if not self.path.is_dir():
+            raise RunFolderError(f"run folder {self.path} does not exist" if not self.path.exists()
+                                 else f"{self.path} is a file, not a run folder")
         if not self.run_file.exists():
             raise RunFolderError(f"{self.path} is not a run folder (no run.json)")
         try:
@@ -119,8 +138,24 @@ class RunFolder:
         with_overrides(self.spec(), **changes)  # validated before anything is written
         write_atomic(self.run_file, json.dumps(info, indent=1, sort_keys=True) + "\n")
 
-    def dataset(self) -> Dataset:
-        return load_dataset(self.info()["dataset"])
+    def dataset(self, source: str | os.PathLike | None = None) -> Dataset:
+        """The run's dataset (or ``source``), checked against the fingerprint taken when the run
+        was created. Run folders made before fingerprints were recorded are not checked."""
+        info = self.info()
+        source = info["dataset"] if source is None else source
+        dataset = load_dataset(source)
+        recorded = info.get("dataset_sha256")
+        if recorded is not None and dataset_fingerprint(dataset) != recorded:
+            raise RunFolderError(
+                f"dataset {source} is not the dataset of run {self.path}: its recordings differ from the ones the "
+                "run was made on (a different or edited dataset)"
+            )
+        return dataset
+
+    def records(self) -> list[Path]:
+        """The files that record the run (never an output of another command)."""
+        return [self.search_file, self.run_file, self.checkpoints.latest, self.checkpoints.previous,
+                self.evaluations_file, self.generations_file, self.pareto_file, self.path / "run.lock"]
 
     def checkpoint(self) -> tuple[dict, str | None]:
         """(body, note) of the latest usable checkpoint; checked against the frozen search file."""
@@ -131,7 +166,9 @@ class RunFolder:
         return body, note
 
     def evaluations(self) -> pd.DataFrame:
-        return _read_frame(self.evaluations_file)
+        """The evaluations the latest checkpoint recorded, checked against its checksum."""
+        body, _ = self.checkpoint()
+        return _read_frame(io.StringIO(self._checked(body["evaluations"])))
 
     def generations(self) -> pd.DataFrame:
         return _read_frame(self.generations_file, GENERATION_COLUMNS)
@@ -145,7 +182,7 @@ class RunFolder:
         body, _ = self.checkpoint()
         if body["best"] is None:
             return None
-        for generation, score in self.read_scores(body["evaluations"]["bytes"]):
+        for generation, score in self.read_scores(body["evaluations"]):
             if score.candidate.key() == body["best"]["key"]:
                 return score
         raise RunFolderError(f"{self.evaluations_file} lacks the best candidate {body['best']['key']}")
@@ -154,15 +191,31 @@ class RunFolder:
         score = self.best_score()
         return None if score is None else score.candidate
 
-    def read_scores(self, size: int) -> list[tuple[int, Score]]:
-        """(generation, Score) of the first ``size`` bytes of evaluations.csv."""
-        with open(self.evaluations_file, "rb") as file:
-            text = file.read(size).decode("utf-8")
+    def read_scores(self, extent: dict) -> list[tuple[int, Score]]:
+        """(generation, Score) of the part of evaluations.csv a checkpoint recorded (``extent``)."""
+        text = self._checked(extent)
         return [(int(row["generation"]), score_from_row(row)) for row in csv.DictReader(io.StringIO(text))]
+
+    def check(self) -> None:
+        """Everything a resume reads: run.json, the search file, a checkpoint and evaluations.csv."""
+        self.spec()
+        self._checked(self.checkpoint()[0]["evaluations"])
+
+    def _checked(self, extent: dict) -> str:
+        """The first ``extent["bytes"]`` of evaluations.csv, if they match ``extent["sha256"]``."""
+        try:
+            with open(self.evaluations_file, "rb") as file:
+                data = file.read(extent["bytes"])
+        except FileNotFoundError:
+            raise RunFolderError(f"{self.evaluations_file} is missing") from None
+        if len(data) < extent["bytes"] or hashlib.sha256(data).hexdigest() != extent["sha256"]:
+            raise RunFolderError(f"{self.evaluations_file} does not match the checkpoint (damaged or edited)")
+        return data.decode("utf-8")
 
     @contextmanager
     def lock(self):
         """Hold run.lock for the duration; a second process on the same run is refused."""
+        self.info()  # no run.lock in a folder that is no run
         with open(self.path / "run.lock", "a") as file:
             try:
                 fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -201,10 +254,8 @@ class RunFolder:
 
     def truncate_evaluations(self, extent: dict) -> None:
         """Drop rows appended after the checkpoint that recorded ``extent``; check the rest."""
+        self._checked(extent)
         with open(self.evaluations_file, "r+b") as file:
-            data = file.read(extent["bytes"])
-            if len(data) < extent["bytes"] or hashlib.sha256(data).hexdigest() != extent["sha256"]:
-                raise RunFolderError(f"{self.evaluations_file} does not match the checkpoint (damaged or edited)")
             file.truncate(extent["bytes"])
             os.fsync(file.fileno())
 
@@ -235,8 +286,8 @@ def _csv_text(rows) -> str:
     return buffer.getvalue()
 
 
-def _read_frame(path: Path, columns=()) -> pd.DataFrame:
-    if not path.exists():
+def _read_frame(path: Path | io.StringIO, columns=()) -> pd.DataFrame:
+    if isinstance(path, Path) and not path.exists():
         return pd.DataFrame(columns=list(columns))
     numeric = (*METRICS, "fitted_states", "rca_clusters")
     return pd.read_csv(path, dtype={"states": str, "failure": str, "best_key": str},
