@@ -40,3 +40,35 @@ def pytest_collection_modifyitems(config, items):
     if len(kept) != len(items):
         config.hook.pytest_deselected(items=[item for item in items if "array_api" in item.nodeid])
         items[:] = kept
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory) -> Path:
+    """A dataset folder of two 20-sample recordings (tests/dataset_helpers.py)."""
+    from dataset_helpers import make_folder
+
+    return make_folder(tmp_path_factory.mktemp("tiny") / "tiny")
+
+
+@pytest.fixture(scope="session")
+def tiny_automaton(tiny_dataset, tmp_path_factory) -> Path:
+    """An automaton file fitted on ``tiny_dataset`` (force + pos, 2 ergodic states)."""
+    from evoskill.automaton import build
+    from evoskill.data import load_dataset
+    from evoskill.fitness import Candidate, Settings
+
+    path = tmp_path_factory.mktemp("tiny-automaton") / "tiny.json"
+    build(Candidate(("force", "pos"), 2, "ergodic"), load_dataset(tiny_dataset), Settings(), {"run": "tiny"}).save(path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    """A finished run folder: one generation of 3 candidates on the small Robonaut data."""
+    from hardening_helpers import cli
+    from search_helpers import write_search
+
+    root = tmp_path_factory.mktemp("tiny-run")
+    search = write_search(root, population=3, generations=1)
+    assert cli("run", search, "--out", root / "run", "--quiet").code == 0
+    return root / "run"
