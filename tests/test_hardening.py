@@ -356,3 +356,31 @@ def test_an_internal_error_is_a_traceback_and_one_line_asking_for_a_report(monke
     assert result.code == 70 and lines[0] == "Traceback (most recent call last):"
     assert lines[-1] == ("evoskill classify: internal error, please report it with the traceback above "
                          "(ZeroDivisionError: division by zero)")
+
+
+# -- writes ----------------------------------------------------------------------------------------------
+def test_write_atomic_fsyncs_the_folder_and_never_touches_the_umask(tmp_path, monkeypatch):
+    from evoskill.atomic import write_atomic
+
+    previous = os.umask(0o027)
+    try:
+        synced = []
+        real_fsync = os.fsync
+
+        def fsync(descriptor):
+            synced.append("folder" if stat.S_ISDIR(os.fstat(descriptor).st_mode) else "file")
+            real_fsync(descriptor)
+
+        def umask(mask):
+            raise AssertionError("write_atomic changed the process umask")
+
+        monkeypatch.setattr(os, "fsync", fsync)
+        monkeypatch.setattr(os, "umask", umask)
+        write_atomic(tmp_path / "a.txt", "text")
+        monkeypatch.undo()
+    finally:
+        os.umask(previous)
+    assert synced == ["file", "folder"]
+    assert (tmp_path / "a.txt").read_text() == "text"
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o640  # 0o666 less the umask
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]

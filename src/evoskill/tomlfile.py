@@ -18,3 +18,5 @@ def read_toml(path: Path, error: type[Exception], missing: str) -> dict:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as problem:
         raise error(f"{path}: not valid TOML: {problem}") from None
+    except UnicodeDecodeError as problem:
+        raise error(f"{path}: not UTF-8 text: {problem}") from None

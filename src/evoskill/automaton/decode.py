@@ -88,14 +88,33 @@ def features_of(automaton, data: Dataset | Sequence[Recording]) -> Features:
     """The checked recordings through the automaton's fitted preprocessing."""
     recordings = recordings_of(data)
     check_recordings(automaton, recordings)
-    return automaton.preprocessor.transform(recordings)
+    with np.errstate(all="ignore"):  # overflow from extreme values is reported just below
+        features = automaton.preprocessor.transform(recordings)
+    _check_finite(automaton, features, features.X, "preprocessed features")
+    return features
+
+
+def _check_finite(automaton, features: Features, values: np.ndarray, what: str) -> None:
+    """``values`` (one row per sample of ``features``) finite, or an error naming the recording."""
+    bad = ~np.isfinite(values).reshape(len(values), -1).all(axis=1)
+    if bad.any():
+        row = int(np.argmax(bad))
+        ends = np.cumsum(features.lengths)
+        index = int(np.searchsorted(ends, row, side="right"))
+        raise AutomatonError(
+            f"recording '{features.keys[index]}': the {what} of automaton '{automaton.name}' are not finite at "
+            f"sample {row - int(ends[index] - features.lengths[index])}; the recording or the automaton holds "
+            "values too extreme to compute with"
+        )
 
 
 def decode(automaton, data: Dataset | Sequence[Recording]) -> Decoding:
     features = features_of(automaton, data)
     model = automaton.model
-    path = model.predict(features.X, features.lengths)
-    gamma = model.predict_proba(features.X, features.lengths)
+    with np.errstate(all="ignore"):  # overflow from extreme values is reported just below
+        path = model.predict(features.X, features.lengths)
+        gamma = model.predict_proba(features.X, features.lengths)
+    _check_finite(automaton, features, gamma, "state posteriors")
     states, indeterminate = qs.harden_posteriors(gamma, path, automaton.level, automaton.margin)
     lengths = features.lengths
     if features.positions is None:  # repetitions averaged: no single source recording

@@ -23,6 +23,7 @@ from evoskill.validation import check_real, check_string, reported_as
 
 FORMAT = "evoskill-automaton"
 SCHEMA_VERSION = 1
+MAX_LENGTH = 10**7  # samples: a bound on the window and resampling sizes, far beyond any recording
 
 TOP_KEYS = (
     "format version name candidate groups preprocess rate_hz hmm states qs classification "
@@ -120,7 +121,7 @@ def fields_from_document(doc: dict, where: str) -> dict:
     _table(doc, TOP_KEYS, where, "")
     candidate = _candidate(doc["candidate"], _table(doc["hmm"], HMM_KEYS, where, "hmm"), where)
     try:
-        preprocessor = Preprocessor.from_dict(doc["preprocess"])
+        preprocessor = Preprocessor.from_dict(_preprocess(doc["preprocess"], where))
     except (EvoskillError, TypeError, ValueError) as error:
         raise AutomatonError(f"{where}: preprocess: {error}") from None
     model = _model(doc["hmm"], len(preprocessor.columns), where)
@@ -159,6 +160,22 @@ def fields_from_document(doc: dict, where: str) -> dict:
         "settings": _mapping(doc["settings"], where, "settings"),
         "provenance": _mapping(doc["provenance"], where, "provenance"),
     }
+
+
+def _preprocess(table, where: str) -> dict:
+    """The numbers Preprocessor.from_dict takes as given: integer sizes, finite positive scales."""
+    table = _mapping(table, where, "preprocess")
+    window, length = table.get("smoothing_window"), table.get("resample_length")
+    if isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_LENGTH:
+        raise AutomatonError(f"{where}: preprocess.smoothing_window must be an integer 1..{MAX_LENGTH}, got {window!r}")
+    if length is not None and (isinstance(length, bool) or not isinstance(length, int) or not 2 <= length <= MAX_LENGTH):
+        raise AutomatonError(f"{where}: preprocess.resample_length must be null or an integer 2..{MAX_LENGTH}, got {length!r}")
+    for name in ("mean", "scale"):
+        if table.get(name) is not None:
+            values = [_number(v, where, f"preprocess.{name}") for v in _list(table[name], where, f"preprocess.{name}")]
+            if name == "scale" and not all(v > 0 for v in values):
+                raise AutomatonError(f"{where}: preprocess.scale must hold positive numbers")
+    return table
 
 
 def _candidate(table, hmm, where: str) -> Candidate:

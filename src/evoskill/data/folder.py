@@ -22,6 +22,8 @@ def load_folder(root: str | os.PathLike, *, nan_policy: str | None = None) -> Da
 
     ``nan_policy`` overrides the folder's ``nan_policy`` ("error" or "interpolate").
     """
+    if "\0" in str(root):
+        raise DatasetError(f"dataset folder {str(root)!r} contains a NUL character")
     root = Path(root).expanduser().resolve()
     if not root.exists():
         raise DatasetError(f"dataset folder {root} does not exist")
@@ -52,7 +54,10 @@ def load_folder(root: str | os.PathLike, *, nan_policy: str | None = None) -> Da
                 entry.name, entry.location, entry.repetition, tables, rates, spec.align_to, shown
             )
         )
-    return finish_dataset(spec.name, spec.groups, recordings, spec.preprocess, spec.metadata)
+    try:
+        return finish_dataset(spec.name, spec.groups, recordings, spec.preprocess, spec.metadata)
+    except DatasetError as error:  # the groups of dataset.toml against the tables
+        raise DatasetError(f"{root / 'dataset.toml'}: {error}") from None
 
 
 def folder_files(root: str | os.PathLike) -> list[Path]:

@@ -327,6 +327,8 @@ def _inside(root: Path, relative: str, here: str) -> Path:
     Absolute paths are refused, and so are '..' and symlinks that lead out of the folder: a
     dataset.toml from someone else must not pull other files of the machine into a run.
     """
+    if "\0" in relative:
+        raise DatasetError(f"{here}: file {relative!r} contains a NUL character")
     if Path(relative).is_absolute():
         raise DatasetError(f"{here}: file '{relative}' is an absolute path; name tables relative to the dataset folder {root}")
     path = (root / relative).resolve()

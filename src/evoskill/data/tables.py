@@ -143,12 +143,12 @@ def _labels(series: pd.Series, shown_as: str, column: str) -> np.ndarray:
         return series.to_numpy(dtype=np.int64)
     if pd.api.types.is_float_dtype(series):
         values = series.to_numpy()
-        fractional = values != np.round(values)
+        fractional = (values != np.round(values)) | (np.abs(values) > 2**53)  # 2**53: exact in a float
         if fractional.any():
             row = int(np.argmax(fractional))
             raise DatasetError(
                 f"{shown_as}: column '{column}', row {_row(row)}: label {float(values[row])!r} is "
-                "not an integer; labels are integer or text segment ids"
+                "not an integer of at most 2**53; labels are integer or text segment ids"
             )
         return values.astype(np.int64)
     return series.astype(str).to_numpy(dtype=str)

@@ -28,7 +28,7 @@ def encode(body: dict) -> str:
 def decode(data: bytes, path: Path) -> dict:
     """The body of a checkpoint file's bytes; CheckpointError naming ``path`` and the damage."""
     try:
-        doc = json.loads(data.decode("utf-8"))
+        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constant)
     except ValueError as error:  # UnicodeDecodeError and JSONDecodeError alike
         raise CheckpointError(f"{path} is not valid JSON (truncated or garbage): {error}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -41,6 +41,11 @@ def decode(data: bytes, path: Path) -> dict:
     if not isinstance(body, dict) or doc.get("sha256") != _digest(body):
         raise CheckpointError(f"{path} fails its checksum: the file was damaged or edited")
     return body
+
+
+def _no_constant(name: str):
+    """NaN and Infinity are not JSON; checkpoints are written without them."""
+    raise ValueError(f"{name} is not a JSON value")
 
 
 def _digest(body) -> str:

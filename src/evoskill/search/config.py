@@ -58,7 +58,7 @@ from evoskill.cluster import DROP_MODES, RCA
 from evoskill.data import Dataset, load_dataset
 from evoskill.data.builtin import PREFIX as BUILTIN_PREFIX
 from evoskill.data.spec import PREPROCESS_KEYS
-from evoskill.errors import SearchFileError
+from evoskill.errors import DatasetError, SearchFileError
 from evoskill.fitness import DEFAULT_WEIGHTS, Settings
 from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
 from evoskill.preprocess import Preprocessor
@@ -164,7 +164,10 @@ def load_search(path: str | os.PathLike, dataset_override: str | os.PathLike | N
     spec = parse_search(path)
     if dataset_override is not None:
         spec = replace(spec, dataset=_dataset_source(str(dataset_override), Path.cwd()))
-    dataset = load_dataset(spec.dataset)
+    try:
+        dataset = load_dataset(spec.dataset)
+    except DatasetError as error:
+        raise DatasetError(f"dataset of {'--dataset' if dataset_override is not None else spec.path}: {error}") from None
     return replace(spec, genome=_groups_of(spec, dataset)), dataset
 
 
@@ -412,7 +415,10 @@ def _optional(table: dict, key: str, check):
 
 def _string(value, key: str, where: str) -> str:
     with reported_as(SearchFileError, where):
-        return check_string(value, key)
+        value = check_string(value, key)
+    if "\0" in value:
+        raise SearchFileError(f"{where}: {key} must not contain a NUL character")
+    return value
 
 
 def _integer(value, key: str, where: str, low: int) -> int:

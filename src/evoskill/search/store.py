@@ -36,11 +36,13 @@ from evoskill.errors import RunFolderError
 from evoskill.candidate import Candidate, from_row
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search.checkpoint import Checkpoints
+from evoskill.errors import DatasetError, SearchFileError
 from evoskill.search.config import SearchSpec, parse_search, with_overrides
 from evoskill.search.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
 
 RUN_FORMAT = "evoskill-run"
 RUN_VERSION = 1
+RUN_KEYS = {"name": str, "dataset": str, "groups": list, "overrides": dict, "search_sha256": str}
 METRICS = tuple(DEFAULT_WEIGHTS)
 EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMNS)
 GENERATION_COLUMNS = (
@@ -115,8 +117,13 @@ class RunFolder:
             info = json.loads(self.run_file.read_text())
         except ValueError as error:
             raise RunFolderError(f"{self.run_file} is not valid JSON: {error}") from None
-        if info.get("format") != RUN_FORMAT or info.get("version") != RUN_VERSION:
+        if not isinstance(info, dict) or info.get("format") != RUN_FORMAT or info.get("version") != RUN_VERSION:
             raise RunFolderError(f"{self.run_file} is not a version {RUN_VERSION} evoskill run description")
+        for key, kind in RUN_KEYS.items():
+            if not isinstance(info.get(key), kind):
+                raise RunFolderError(f"{self.run_file}: '{key}' must be a {kind.__name__}, got {info.get(key)!r}")
+        if not all(isinstance(g, str) for g in info["groups"]):
+            raise RunFolderError(f"{self.run_file}: 'groups' must list group names, got {info['groups']!r}")
         if not self.search_file.exists() or sha256_file(self.search_file) != info["search_sha256"]:
             raise RunFolderError(f"{self.search_file} is missing or was changed since the run started")
         return info
@@ -129,7 +136,10 @@ class RunFolder:
             spec, name=info["name"], dataset=info["dataset"],
             genome=replace(spec.genome, groups=tuple(info["groups"])),
         )
-        return with_overrides(spec, **info["overrides"])
+        try:
+            return with_overrides(spec, **info["overrides"])
+        except (SearchFileError, TypeError) as error:  # a bad value, or a key that is no override
+            raise RunFolderError(f"{self.run_file}: overrides: {error}") from None
 
     def update_overrides(self, changes: dict) -> None:
         """Replace command-line overrides in run.json (new limits given to ``resume``)."""
@@ -143,7 +153,13 @@ class RunFolder:
         was created. Run folders made before fingerprints were recorded are not checked."""
         info = self.info()
         source = info["dataset"] if source is None else source
-        dataset = load_dataset(source)
+        try:
+            dataset = load_dataset(source)
+        except DatasetError as error:
+            raise DatasetError(f"dataset of run {self.run_file}: {error}") from None
+        missing = [g for g in info["groups"] if g not in dataset.groups]
+        if missing:
+            raise RunFolderError(f"{self.run_file}: group '{missing[0]}' is not in dataset {source}")
         recorded = info.get("dataset_sha256")
         if recorded is not None and dataset_fingerprint(dataset) != recorded:
             raise RunFolderError(
