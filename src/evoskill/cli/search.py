@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from evoskill.cli.outputs import check_output, count
+from evoskill.cli.outputs import check_output
 
 COMMANDS = {
     "run": "launch a search from a search file",
