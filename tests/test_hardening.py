@@ -278,6 +278,28 @@ def test_an_absurd_state_count_is_refused_before_allocating(tmp_path, tiny_autom
     assert "n_states must be at most 1000, got 1000000000" in result.error_line
 
 
+@pytest.mark.parametrize("key, value, expected", [
+    ("unit_vector", ["force"], "preprocess.unit_vector must be a JSON object, got list"),
+    ("zscore", "yes", "preprocess.zscore must be true or false, got 'yes'"),
+    ("smoothing_window", 2.5, "preprocess.smoothing_window must be an integer 1..10000000, got 2.5"),
+    ("scale", [0.0, 1.0, 1.0, 1.0, 1.0], "preprocess.scale must hold positive numbers"),
+    ("resample_length", None, None),  # null is allowed; a missing key is not
+])
+def test_the_automatons_preprocessing_is_checked_before_use(tmp_path, tiny_automaton, tiny_dataset, key, value, expected):
+    doc = json.loads(tiny_automaton.read_text())
+    doc["preprocess"][key] = value
+    path = tmp_path / "a.json"
+    path.write_text(json.dumps(doc))
+    result = cli("evaluate", path, tiny_dataset)
+    if expected is None:
+        assert result.code == 0
+        del doc["preprocess"][key]
+        path.write_text(json.dumps(doc))
+        result, expected = cli("evaluate", path, tiny_dataset), f"preprocess: missing key '{key}'"
+    assert result.code == 1 and result.error_line.startswith(f"evoskill evaluate: error: {path}: preprocess")
+    assert expected in result.error_line
+
+
 # -- arguments ---------------------------------------------------------------------------------------
 def test_classify_refuses_the_same_file_twice_and_tells_a_rejected_name_apart(tmp_path, tiny_automaton, tiny_dataset):
     result = cli("classify", tiny_automaton, tiny_automaton, tiny_dataset)

@@ -33,6 +33,7 @@ CANDIDATE_KEYS = ["groups", *(g.name for g in candidates.GENES)]
 # Genes added after the first release, which older files lack: their value comes from the model.
 LATER_CANDIDATE_KEYS = {"covariance": "covariance"}  # candidate key -> hmm key
 HMM_KEYS = "n_states covariance n_mix topology min_covar emission_of startprob transmat weights means covars".split()
+PREPROCESS_KEYS = "version columns unit_vector smoothing_window resample_length average_repetitions zscore mean scale".split()
 QS_KEYS = "level margin min_dwell typical_visits".split()
 CLASSIFICATION_KEYS = "threshold quantile margin".split()
 TRAINING_KEYS = "dataset sequences".split()
@@ -120,8 +121,9 @@ def fields_from_document(doc: dict, where: str) -> dict:
     """The Automaton's constructor arguments from a parsed document, every part validated."""
     _table(doc, TOP_KEYS, where, "")
     candidate = _candidate(doc["candidate"], _table(doc["hmm"], HMM_KEYS, where, "hmm"), where)
+    preprocess = _preprocess(doc["preprocess"], where)
     try:
-        preprocessor = Preprocessor.from_dict(_preprocess(doc["preprocess"], where))
+        preprocessor = Preprocessor.from_dict(preprocess)
     except (EvoskillError, TypeError, ValueError) as error:
         raise AutomatonError(f"{where}: preprocess: {error}") from None
     model = _model(doc["hmm"], len(preprocessor.columns), where)
@@ -163,15 +165,24 @@ def fields_from_document(doc: dict, where: str) -> dict:
 
 
 def _preprocess(table, where: str) -> dict:
-    """The numbers Preprocessor.from_dict takes as given: integer sizes, finite positive scales."""
-    table = _mapping(table, where, "preprocess")
-    window, length = table.get("smoothing_window"), table.get("resample_length")
+    """Every key present with the type Preprocessor.from_dict takes as given: column names,
+    integer sizes, true/false flags, finite means, finite positive scales."""
+    table = _table(table, PREPROCESS_KEYS, where, "preprocess")
+    if not _strings(table["columns"]) or not table["columns"]:
+        raise AutomatonError(f"{where}: preprocess.columns must be a non-empty list of column names")
+    for group, columns in _mapping(table["unit_vector"], where, "preprocess.unit_vector").items():
+        if not _strings(columns) or not columns:
+            raise AutomatonError(f"{where}: preprocess.unit_vector.{group} must be a non-empty list of column names")
+    for flag in ("average_repetitions", "zscore"):
+        if not isinstance(table[flag], bool):
+            raise AutomatonError(f"{where}: preprocess.{flag} must be true or false, got {table[flag]!r}")
+    window, length = table["smoothing_window"], table["resample_length"]
     if isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_LENGTH:
         raise AutomatonError(f"{where}: preprocess.smoothing_window must be an integer 1..{MAX_LENGTH}, got {window!r}")
     if length is not None and (isinstance(length, bool) or not isinstance(length, int) or not 2 <= length <= MAX_LENGTH):
         raise AutomatonError(f"{where}: preprocess.resample_length must be null or an integer 2..{MAX_LENGTH}, got {length!r}")
     for name in ("mean", "scale"):
-        if table.get(name) is not None:
+        if table[name] is not None:
             values = [_number(v, where, f"preprocess.{name}") for v in _list(table[name], where, f"preprocess.{name}")]
             if name == "scale" and not all(v > 0 for v in values):
                 raise AutomatonError(f"{where}: preprocess.scale must hold positive numbers")
