@@ -32,11 +32,10 @@ import pandas as pd
 
 from evoskill.atomic import write_atomic
 from evoskill.data import Dataset, load_dataset
-from evoskill.errors import RunFolderError
+from evoskill.errors import DatasetError, RunFolderError, SearchFileError
 from evoskill.candidate import Candidate, from_row
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search.checkpoint import Checkpoints
-from evoskill.errors import DatasetError, SearchFileError
 from evoskill.search.config import SearchSpec, parse_search, with_overrides
 from evoskill.search.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
 
