@@ -106,5 +106,5 @@ def test_a_run_folder_from_before_the_covariance_column_keeps_its_header(tmp_pat
     extent = folder.append_evaluations(2, [score])
     lines = folder.evaluations_file.read_text().splitlines()
     assert lines[0] == ",".join(old_header) and len(lines[1].split(",")) == len(old_header)
-    [(generation, again)] = folder.read_scores(extent["bytes"])
+    [(generation, again)] = folder.read_scores(extent)
     assert generation == 2 and again.candidate == score.candidate and again.metrics == score.metrics
