@@ -42,7 +42,7 @@ from evoskill.search.parallel import Evaluator
 class Interrupt(BaseException):
     pass
 
-def interrupt(done, total):
+def interrupt(done, total, score):
     raise Interrupt
 
 candidates = [Candidate(g, n_states=3, topology="ergodic") for g in [("SF",), ("SM",), ("T",), ("AF",)] * 2]

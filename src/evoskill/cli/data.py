@@ -6,12 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from evoskill.cli.output import add_command, add_json, print_json, score_document
 from evoskill.cli.outputs import check_output, count, dataset_inputs
 
 
 def add_commands(commands) -> None:
-    simulate = commands.add_parser(
-        "simulate", help="write the simulated Robonaut reach-and-grasp dataset to a folder"
+    simulate = add_command(
+        commands, "simulate", "write the simulated Robonaut reach-and-grasp dataset to a folder",
+        "Write the simulated Robonaut reach-and-grasp data (9 locations x 5 repetitions, 110 channels, "
+        "reference labels) as a dataset folder, for any seed. builtin:robonaut is the seed-0 dataset.",
+        "evoskill simulate /tmp/robonaut --seed 3",
     )
     simulate.add_argument("out_dir", metavar="OUT_DIR", help="new folder, created with its parent folders")
     simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -20,8 +24,12 @@ def add_commands(commands) -> None:
     )
     simulate.set_defaults(handler=_simulate)
 
-    land = commands.add_parser(
-        "landscape", help="evaluate a grid of candidates exhaustively (or a seeded sample)"
+    land = add_command(
+        commands, "landscape", "evaluate a grid of candidates exhaustively (or a seeded sample)",
+        "Evaluate every candidate of the search file's genome space (group subsets x state counts x "
+        "topologies x drop settings), or a seeded random sample of it, write the table as CSV and print "
+        "the best entries. Progress goes to stderr: a live bar on a terminal, a line every 10 s elsewhere.",
+        "evoskill landscape searches/robonaut-demo.toml --sample 40 --workers 2",
     )
     land.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML)")
     land.add_argument("--dataset", metavar="PATH", help="dataset folder or builtin:NAME (overrides the file)")
@@ -32,6 +40,8 @@ def add_commands(commands) -> None:
     land.add_argument("--seed", type=int, metavar="N", help="run seed (evaluations and sampling)")
     land.add_argument("--states", type=int, nargs=2, metavar=("MIN", "MAX"), help="state range of the grid")
     land.add_argument("--force", action="store_true", help="replace an existing output table")
+    land.add_argument("--quiet", action="store_true", help="no progress display")
+    add_json(land, "the summary and the top entries")
     land.set_defaults(handler=_landscape)
 
 
@@ -46,6 +56,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _landscape(args: argparse.Namespace) -> int:
     from evoskill.search import landscape
     from evoskill.search import load_search, with_overrides
+    from evoskill.search.progress import Progress
 
     spec, dataset = load_search(args.search_file, args.dataset)
     spec = with_overrides(
@@ -56,14 +67,24 @@ def _landscape(args: argparse.Namespace) -> int:
     check_output(out, force=args.force, inputs=[spec.path, *dataset_inputs(spec.dataset)], default=args.out is None)
     size = landscape.grid_size(spec.landscape_space())
     count = size if spec.landscape.sample is None else min(size, spec.landscape.sample)
-    print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)")
-    scores = landscape.run(spec, dataset, progress=_progress if sys.stderr.isatty() else None)
+    talk = sys.stderr if args.json else sys.stdout
+    print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)",
+          file=talk)
+    progress = None if args.quiet else Progress()
+    try:
+        if progress is not None:
+            progress.plan(0, count)
+        scores = landscape.run(spec, dataset, progress and (lambda done, total, score: progress.evaluated(done, score)))
+    finally:
+        if progress is not None:
+            progress.close()
     landscape.write_csv(scores, out)
     failed = sum(not s.ok for s in scores)
+    if args.json:
+        print_json({"name": spec.name, "dataset": dataset.name, "grid_size": size, "evaluated": len(scores),
+                    "failed": failed, "table": str(out), "top": [score_document(s) for s in scores[:args.top]]})
+        return 0
     print(landscape.format_top(scores, args.top))
     print(f"wrote {len(scores)} candidates ({failed} failed) to {out}")
     return 0
 
-
-def _progress(done: int, total: int) -> None:
-    print(f"\r  {done}/{total} evaluated", end="\n" if done == total else "", file=sys.stderr, flush=True)

@@ -6,20 +6,24 @@ import argparse
 import sys
 from pathlib import Path
 
+from evoskill.cli import explain
+from evoskill.cli.output import add_command, add_json, print_json, score_document
 from evoskill.cli.outputs import check_output
 
-COMMANDS = {
-    "run": "launch a search from a search file",
-    "resume": "resume a search from its run folder",
-    "status": "summarise a finished or running run",
-    "export": "export the best automaton of a run",
-}
 INTERRUPTED = 130
 
 
 def add_commands(commands) -> None:
-    run = commands.add_parser("run", help=COMMANDS["run"])
-    run.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML)")
+    run = add_command(
+        commands, "run", "launch a search from a search file",
+        "Create a run folder (default results/<search name>) and evolve sensor-group subsets, state counts "
+        "and topologies with the search file's engine (ga, pso or nsga2), checkpointing every generation. "
+        "At the end the best automaton is exported to RUN_DIR/best/. Generation lines go to stdout; the "
+        "progress (evaluations done / planned, evaluations per second, best so far, ETA of the whole run) "
+        "to stderr: a live bar on a terminal, a line every 10 s elsewhere.",
+        "evoskill run searches/robonaut-demo.toml --workers 2 --time-limit 600",
+    )
+    run.add_argument("search_file", metavar="SEARCH_FILE", help="search file (TOML), e.g. searches/robonaut-demo.toml")
     run.add_argument("--dataset", metavar="PATH", help="dataset folder or builtin:NAME (overrides the file)")
     run.add_argument("--out", metavar="RUN_DIR",
                      help="new run folder, created with its parent folders (default results/<search name>)")
@@ -29,22 +33,36 @@ def add_commands(commands) -> None:
     _add_session_options(run)
     run.set_defaults(handler=_run)
 
-    resume = commands.add_parser(
-        "resume", help=COMMANDS["resume"],
-        description="Continue a run from its latest usable checkpoint. New limits are kept in the run "
-                    "folder; raising them continues a finished run exactly as if it had been started with them.",
+    resume = add_command(
+        commands, "resume", "resume a search from its run folder",
+        "Continue a run from its latest usable checkpoint. New limits are kept in the run "
+        "folder; raising them continues a finished run exactly as if it had been started with them.",
+        "evoskill resume results/robonaut-demo --generations 20",
     )
-    resume.add_argument("run_dir", metavar="RUN_DIR")
+    resume.add_argument("run_dir", metavar="RUN_DIR", help="run folder written by `evoskill run`")
     _add_limit_options(resume)
     _add_session_options(resume)
     resume.set_defaults(handler=_resume)
 
-    status = commands.add_parser("status", help=COMMANDS["status"])
-    status.add_argument("run_dir", metavar="RUN_DIR")
+    status = add_command(
+        commands, "status", "summarise a finished or running run",
+        "Say whether a run is running, finished or interrupted, how far it got, and its best candidate "
+        "with the metrics behind its fitness. Reads the run folder only; safe while the run goes on.",
+        "evoskill status results/robonaut-demo --json",
+    )
+    status.add_argument("run_dir", metavar="RUN_DIR", help="run folder written by `evoskill run`")
+    add_json(status, "the summary")
     status.set_defaults(handler=_status)
 
-    export = commands.add_parser("export", help=COMMANDS["export"])
-    export.add_argument("run_dir", metavar="RUN_DIR")
+    explain.add_command(commands)
+
+    export = add_command(
+        commands, "export", "export the best automaton of a run",
+        "Fit the run's best candidate again, exactly as the search scored it, and write the automaton as "
+        "JSON (docs/automaton.md) or as Graphviz DOT text.",
+        "evoskill export results/robonaut-demo --format dot -o robonaut.dot",
+    )
+    export.add_argument("run_dir", metavar="RUN_DIR", help="run folder written by `evoskill run`")
     export.add_argument("--format", choices=("json", "dot"), default="json", help="output format (default json)")
     export.add_argument("-o", "--output", metavar="FILE", help="output file (default RUN_DIR/best/automaton.FORMAT)")
     export.add_argument("--force", action="store_true", help="replace an existing output file")
@@ -73,7 +91,8 @@ def _add_session_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, metavar="N", help="parallel worker processes")
     parser.add_argument("--backend", choices=("loky", "dask"), help="where evaluations run (default loky)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --backend dask)")
-    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors (and the --json summary)")
+    add_json(parser, "the final summary (the run's lines then go to stderr)")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -123,7 +142,7 @@ def _search(folder, args: argparse.Namespace, dataset) -> int:
     from evoskill.search.run import Search
     from evoskill.search.signals import Stopped
 
-    console = Console(quiet=args.quiet)
+    console = Console(quiet=args.quiet, out=sys.stderr if args.json else sys.stdout)
     spec = with_overrides(folder.spec(), workers=args.workers, backend=args.backend, scheduler=args.scheduler)
     options = spec.search
     console.message(
@@ -131,26 +150,34 @@ def _search(folder, args: argparse.Namespace, dataset) -> int:
         f"on {dataset!r}; {spec.workers} worker(s) ({spec.backend}); run folder {folder.path}"
     )
     search = Search(folder, dataset, console)
-    try:
-        state = search.run(spec.workers, spec.backend, spec.scheduler)
-    except Stopped as stop:
+    stopped = None
+    with console:  # the progress display ends with the search
+        try:
+            state = search.run(spec.workers, spec.backend, spec.scheduler)
+        except Stopped as stop:
+            stopped = stop
+    if stopped is not None:
         done = search.state.generation if search.state else 0
         console.message(
-            f"stopped by {stop}: {done} generation(s) are checkpointed in {folder.path}; "
+            f"stopped by {stopped}: {done} generation(s) are checkpointed in {folder.path}; "
             f"continue with `evoskill resume {folder.path}`"
         )
+        if args.json:
+            print_json({**run_summary(folder), "stopped": str(stopped), "exported": None})
         return INTERRUPTED
     best = state.best
     console.message(
         f"finished ({state.finished}) after {state.generation} generation(s); "
         + (f"best {best['fitness']:.4f}: {best['key']}" if best else "no candidate was scored")
     )
-    if best:
-        _export_at_end(folder, console)
+    exported = _export_at_end(folder, console) if best else None
+    if args.json:
+        print_json({**run_summary(folder), "stopped": None, "exported": exported})
     return 0
 
 
-def _export_at_end(folder, console) -> None:
+def _export_at_end(folder, console) -> str | None:
+    """Write best/ at the end of a run; its path, or None if this installation cannot."""
     from evoskill.errors import EvoskillError
     from evoskill.automaton.export import FORMATS, default_path, export_best
 
@@ -158,40 +185,63 @@ def _export_at_end(folder, console) -> None:
         export_best(folder, {fmt: default_path(folder, fmt) for fmt in FORMATS})
     except ImportError:
         console.message("the automaton export is not available in this installation; skipped best/")
-        return
+        return None
     except Exception as error:  # the run itself is complete and checkpointed: say how to retry
         raise EvoskillError(
             f"the search finished, but exporting its best automaton failed ({type(error).__name__}: {error}); "
             f"retry with `evoskill export {folder.path}`"
         ) from error
     console.message(f"wrote the best automaton to {folder.best_dir}/")
+    return str(folder.best_dir)
+
+
+def run_summary(folder) -> dict:
+    """What `status` reports (and `run --json` at the end): docs/json.md, "status"."""
+    body, note = folder.checkpoint()
+    spec = folder.spec()
+    if folder.is_running():
+        state = "running"
+    else:
+        state = "finished" if body["finished"] else "interrupted"
+    log = body["log"]
+    best = folder.best_score() if body["best"] else None
+    return {
+        "run": str(folder.path), "name": spec.name, "algorithm": spec.search.algorithm, "seed": spec.seed,
+        "state": state, "finished": body["finished"], "warning": note,
+        "generations": body["generation"], "generations_planned": spec.search.generations,
+        "elapsed_s": body["elapsed"],
+        "evaluations": sum(row["evaluations"] for row in log),
+        "failed": int((folder.evaluations()["failure"] != "").sum()),
+        "cache_hits": sum(row["cache_hits"] for row in log),
+        "best": None if best is None else score_document(best),
+        "last_generation": {k: log[-1][k] for k in ("mean_fitness", "diversity")} if log else None,
+    }
 
 
 def _status(args: argparse.Namespace) -> int:
     from evoskill.search.store import RunFolder
 
     folder = RunFolder(args.run_dir)
-    spec = folder.spec()
-    body, note = folder.checkpoint()
-    if note:
-        print(f"evoskill status: warning: {note}", file=sys.stderr)
-    if folder.is_running():
-        state = "running"
-    elif body["finished"]:
-        state = f"finished ({body['finished']})"
-    else:
-        state = f"interrupted; continue with `evoskill resume {folder.path}`"
-    log = body["log"]
-    evaluations = sum(row["evaluations"] for row in log)
-    hits = sum(row["cache_hits"] for row in log)
-    failed = int((folder.evaluations()["failure"] != "").sum())
-    print(f"{spec.name} ({spec.search.algorithm}, seed {spec.seed}) in {folder.path}: {state}")
-    print(f"  generations  {body['generation']}/{spec.search.generations}, {body['elapsed']:.1f} s")
-    print(f"  evaluations  {evaluations} ({failed} failed), cache hits {hits}")
-    if body["best"]:
-        print(f"  best         {body['best']['fitness']:.4f}  {body['best']['key']}")
-    if log:
-        last = log[-1]
+    summary = run_summary(folder)
+    if args.json:
+        print_json(summary)
+        return 0
+    if summary["warning"]:
+        print(f"evoskill status: warning: {summary['warning']}", file=sys.stderr)
+    state = {
+        "running": "running", "finished": f"finished ({summary['finished']})",
+        "interrupted": f"interrupted; continue with `evoskill resume {folder.path}`",
+    }[summary["state"]]
+    print(f"{summary['name']} ({summary['algorithm']}, seed {summary['seed']}) in {folder.path}: {state}")
+    print(f"  generations  {summary['generations']}/{summary['generations_planned']}, {summary['elapsed_s']:.1f} s")
+    print(f"  evaluations  {summary['evaluations']} ({summary['failed']} failed), cache hits {summary['cache_hits']}")
+    best = summary["best"]
+    if best:
+        print(f"  best         {best['fitness']:.4f}  {best['key']}  ({best['fitted_states']} fitted states)")
+        print("  metrics      " + ", ".join(f"{m} {v:.3f}" for m, v in best["metrics"].items()))
+        print(f"  why          evoskill explain {folder.path}")
+    if summary["last_generation"]:
+        last = summary["last_generation"]
         print(f"  last gen     mean {last['mean_fitness']:.4f}, diversity {last['diversity']:.3f}")
     return 0
 

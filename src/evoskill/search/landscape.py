@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from evoskill.data import Dataset
 from evoskill.fitness import DEFAULT_WEIGHTS, Score, Settings
 from evoskill.search.config import SearchSpec
 from evoskill.search.genome import GenomeSpace
-from evoskill.search.parallel import Evaluator
+from evoskill.search.parallel import Evaluator, Progress
 
 CANDIDATE_COLUMNS = (*CANDIDATE_FIELDS, "fitness")
 RESULT_COLUMNS = ("fitted_states", "rca_clusters", "seconds", "failure")
@@ -65,14 +65,14 @@ def evaluate_all(
     dataset: Dataset,
     settings: Settings,
     workers: int,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
 ) -> list[Score]:
-    """Scores of ``candidates`` in their order; ``progress(done, total)`` after each one."""
+    """Scores of ``candidates`` in their order; ``progress(done, total, score)`` after each one."""
     with Evaluator(dataset, settings, workers) as evaluator:
         return evaluator.map(candidates, progress)
 
 
-def run(spec: SearchSpec, dataset: Dataset, progress: Callable[[int, int], None] | None = None) -> list[Score]:
+def run(spec: SearchSpec, dataset: Dataset, progress: Progress | None = None) -> list[Score]:
     """Evaluate the spec's landscape (its sample, if it asks for one); best first."""
     candidates = grid(spec.landscape_space(), spec.landscape.sample, spec.seed)
     return ranked(evaluate_all(candidates, dataset, spec.settings(), spec.workers, progress))

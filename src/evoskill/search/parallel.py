@@ -21,7 +21,7 @@ from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Score, Settings, evaluate
 
-Progress = Callable[[int, int], None]  # (done, total)
+Progress = Callable[[int, int, Score], None]  # (done, total, the score just made)
 CONNECT_TIMEOUT_S = 30  # waiting for a Dask scheduler
 
 
@@ -80,7 +80,7 @@ class Evaluator:
             self._pool = None
 
     def map(self, candidates: Sequence[Candidate], progress: Progress | None = None) -> list[Score]:
-        """Scores of ``candidates`` in their order; ``progress(done, total)`` after each one."""
+        """Scores of ``candidates`` in their order; ``progress(done, total, score)`` after each one."""
         if not candidates:
             return []
         if self.backend == "dask":
@@ -93,7 +93,7 @@ class Evaluator:
         for score in results:
             scores.append(score)
             if progress is not None:
-                progress(len(scores), len(candidates))
+                progress(len(scores), len(candidates), score)
         return scores
 
     def _map_local(self, candidates: Sequence[Candidate]):
@@ -121,7 +121,7 @@ class Evaluator:
         futures = self._client.map(
             evaluate_guarded, candidates, dataset=self._dataset_future, settings=self.settings, pure=False
         )
-        for done, _ in enumerate(as_completed(futures), start=1):
+        for done, future in enumerate(as_completed(futures), start=1):
             if progress is not None:
-                progress(done, len(candidates))
+                progress(done, len(candidates), future.result())
         return self._client.gather(futures)

@@ -127,7 +127,7 @@ class Search:
         genomes = [self.codec.check(g) for g in state.population]
         candidates = [self.codec.decode(g) for g in genomes]
         new = list({c.key(): c for c in candidates if c.key() not in self.cache}.values())
-        self.console.generation_started(state.generation, options.generations, state.best and state.best["fitness"])
+        self.console.generation_started(state, options, len(new))
         fresh = evaluator.map(new, self.console.evaluated)
         for score in fresh:
             self.cache[score.candidate.key()] = (state.generation, score)

@@ -1,0 +1,33 @@
+"""What every command shares: its help page, the --json option and JSON printing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_command(commands, name: str, summary: str, description: str, examples: str) -> argparse.ArgumentParser:
+    """A subcommand whose help page has a description and an example epilog."""
+    return commands.add_parser(
+        name, help=summary, description=description,
+        epilog="example:\n" + "\n".join(f"  {line}" for line in examples.strip().splitlines()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def add_json(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--json", action="store_true",
+                        help=f"print {what} as one JSON document on stdout (fields: docs/json.md)")
+
+
+def print_json(document: dict) -> None:
+    print(json.dumps(document, indent=1))
+
+
+def score_document(score) -> dict:
+    """A scored candidate (fitness.Score) as JSON: what a row of the landscape table holds."""
+    c = score.candidate
+    return {"key": c.key(), "groups": list(c.groups), "states": c.n_states, "topology": c.topology,
+            "drop_threshold": c.drop_threshold, "drop_mode": c.drop_mode, "fitness": score.fitness,
+            "fitted_states": score.n_states, "rca_clusters": score.n_clusters, "metrics": score.metrics,
+            "failure": score.failure}
