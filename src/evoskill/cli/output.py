@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
+
+DESCRIPTION_WIDTH = 78
 
 
 def add_command(commands, name: str, summary: str, description: str, examples: str) -> argparse.ArgumentParser:
     """A subcommand whose help page has a description and an example epilog."""
     return commands.add_parser(
-        name, help=summary, description=description,
+        name, help=summary, description=textwrap.fill(description, DESCRIPTION_WIDTH),
         epilog="example:\n" + "\n".join(f"  {line}" for line in examples.strip().splitlines()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -17,7 +20,7 @@ def add_command(commands, name: str, summary: str, description: str, examples: s
 
 def add_json(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--json", action="store_true",
-                        help=f"print {what} as one JSON document on stdout (fields: docs/json.md)")
+                        help=f"print {what} as JSON on stdout (fields: docs/json.md)")
 
 
 def print_json(document: dict) -> None:

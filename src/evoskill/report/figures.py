@@ -12,9 +12,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.patches import Circle, FancyArrowPatch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 DPI = 90
+HIGHLIGHT = "#d62728"  # the DOT output's colour of the typical visit order
 
 
 def _png(fig) -> bytes:
@@ -93,11 +95,79 @@ def pareto_front(front: pd.DataFrame, objectives: Sequence[str], best_key: str |
 
 
 def davies_bouldin_curve(n_clusters: np.ndarray, values: np.ndarray, n_states: int) -> bytes:
+    """Log scale: the index spans orders of magnitude (near 0 to thousands for one count)."""
     fig, ax = plt.subplots(figsize=(6, 3))
     ax.plot(n_clusters, values, marker="o")
+    ax.set_yscale("log")
     ax.axvline(n_states, color="tab:red", linestyle="--", label=f"automaton: {n_states} states")
     ax.set_xlabel("clusters (FCM)")
     ax.set_ylabel("Davies-Bouldin (lower is better)")
     ax.legend()
+    ax.grid(alpha=0.3)
+    return _png(fig)
+
+
+def automaton_graph(names: Sequence[str], stay: np.ndarray, leave: np.ndarray, starts: np.ndarray,
+                    highlighted: set[int], highlighted_edges: set[tuple[int, int]], threshold: float) -> bytes:
+    """The automaton without Graphviz: the nodes clockwise on a circle in their order, an arrow
+    i -> j where ``leave[i, j]`` (the probability of j when leaving i) reaches ``threshold``.
+
+    As the DOT output: ``stay`` in each node, highlighted nodes and edges in red, a double
+    border on the start nodes.
+    """
+    n = len(names)
+    angles = np.pi / 2 - 2 * np.pi * np.arange(n) / n
+    xy = np.column_stack([np.cos(angles), np.sin(angles)])
+    radius = min(0.22, 0.85 * np.sin(np.pi / n))  # neighbours on the circle do not touch
+    size, limit = 7.0, 1.3  # inches, data units either side of the centre
+    shrink = radius * size * 72 / (2 * limit)  # the radius in points: arrows end at the border
+    fig, ax = plt.subplots(figsize=(size, size))
+    for i, j in zip(*np.nonzero(leave >= max(threshold, np.finfo(float).tiny))):
+        red = (i, j) in highlighted_edges
+        ax.add_patch(FancyArrowPatch(
+            xy[i], xy[j], connectionstyle="arc3,rad=0.15", arrowstyle="-|>", mutation_scale=14,
+            shrinkA=shrink, shrinkB=shrink + 2, linewidth=2.0 if red else 1.0,
+            color=HIGHLIGHT if red else "0.35", zorder=1,
+        ))
+        # beside the arc's middle, on the side it bends to
+        middle = (xy[i] + xy[j]) / 2 + 0.1 * np.array([xy[j][1] - xy[i][1], xy[i][0] - xy[j][0]])
+        ax.text(*middle, f"{leave[i, j]:.2f}", fontsize=8, ha="center", va="center", zorder=3,
+                color=HIGHLIGHT if red else "0.2", bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none"})
+    for h in range(n):
+        color = HIGHLIGHT if h in highlighted else "black"
+        ax.add_patch(Circle(xy[h], radius, fc="white", ec=color, linewidth=2 if h in highlighted else 1, zorder=2))
+        if starts[h]:
+            ax.add_patch(Circle(xy[h], radius * 1.12, fc="none", ec=color, linewidth=1, zorder=2))
+        ax.text(*xy[h], f"{names[h]}\nstay {stay[h]:.3f}", ha="center", va="center", fontsize=8, zorder=3)
+    ax.set_xlim(-limit, limit)
+    ax.set_ylim(-limit, limit)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    return _png(fig)
+
+
+def group_gains(groups: Sequence[str], gains: Sequence[float], selected: Sequence[bool]) -> bytes:
+    """One bar per reference group: how well the chosen states explain it; selected ones filled."""
+    fig, ax = plt.subplots(figsize=(1.5 + 0.6 * len(groups), 3))
+    colors = ["tab:blue" if s else "white" for s in selected]
+    ax.bar(range(len(groups)), gains, color=colors, edgecolor="tab:blue")
+    ax.set_xticks(range(len(groups)), groups)
+    ax.set_ylabel("group gain (nats)")
+    ax.set_title("filled: selected", fontsize=9)
+    ax.grid(alpha=0.3, axis="y")
+    return _png(fig)
+
+
+def state_curve(states: Sequence[int], fitness: Sequence[float], chosen: int | None) -> bytes:
+    """The best fitness per fitted state count for the chosen groups."""
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.plot(states, fitness, marker="o")
+    if chosen is not None:
+        ax.axvline(chosen, color="tab:red", linestyle="--", label=f"chosen: {chosen} states")
+        ax.legend()
+    ax.set_xlabel("states (fitted)")
+    ax.set_xlim(min(states) - 1, max(states) + 1)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("best fitness")
     ax.grid(alpha=0.3)
     return _png(fig)

@@ -1,6 +1,7 @@
 """`evoskill report`: one self-contained HTML page of a run (every image embedded as a data URI).
 
-Sections: the exported automaton's summary, its graph (Graphviz), the transition-matrix heat
+Sections: the exported automaton's summary, its graph (Graphviz when ``dot`` is installed,
+matplotlib otherwise), why these groups (evoskill.explain), the transition-matrix heat
 map (thesis Fig. 4.11), the QS diagram of every training recording with its reference labels
 underneath (Fig. 2.6), fitness over generations, the Pareto front of an NSGA-II run, the
 Davies-Bouldin curve of the exported feature set and the top candidates. A small script marks
@@ -20,9 +21,10 @@ import numpy as np
 import pandas as pd
 
 from evoskill.atomic import write_atomic
-from evoskill.automaton import Automaton
+from evoskill.automaton import Automaton, dot
 from evoskill.cluster import FCM
 from evoskill.cluster.validity import validity_curve
+from evoskill.explain import Explanation, explain
 from evoskill.search.store import METRICS, RunFolder, RunFolderError
 
 from . import figures
@@ -35,6 +37,7 @@ body { font-family: Helvetica, Arial, sans-serif; margin: 2em auto; max-width: 7
 h1 { font-size: 1.6em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; margin-top: 2em; }
 table { border-collapse: collapse; font-size: 0.85em; } td, th { padding: 0.2em 0.6em; border: 1px solid #ddd; }
 img { max-width: 100%; display: block; margin: 0.5em 0; } .note { color: #666; font-size: 0.9em; }
+section { overflow-x: auto; }
 """
 # Sets data-figures on <body> to "loaded" when every image decoded, "broken" otherwise.
 CHECK_SCRIPT = """
@@ -70,6 +73,7 @@ def write_report(run: str | os.PathLike, out: str | os.PathLike | None = None,
     sections = [
         ("Automaton", _summary(automaton, spec.name)),
         ("Graph", _graph(automaton)),
+        ("Why these groups?", _why(explain(folder.path / "best" / "automaton.json", data))),
         ("Transition matrix", _img(figures.transition_heatmap(automaton.model.transmat_, _hidden_names(automaton)),
                                    "transition matrix")),
         ("QS sequences", _qs_diagrams(automaton, decoded)),
@@ -121,13 +125,61 @@ def _summary(automaton: Automaton, run: str) -> str:
 
 
 def _graph(automaton: Automaton) -> str:
-    text = automaton.to_dot()
+    """Laid out by Graphviz when ``dot`` is installed, by matplotlib otherwise."""
+    caption = _note(f"Edges: probability of the move when leaving a state (shown when at least "
+                    f"{dot.DEFAULT_THRESHOLD:g}); red: the typical visit order; double border: start states.")
     if shutil.which("dot") is None:
-        return _note("Graphviz (dot) is not installed; the graph's DOT source:") + f"<pre>{html.escape(text)}</pre>"
-    svg = subprocess.run(["dot", "-Tsvg"], input=text.encode("utf-8"), capture_output=True, check=True).stdout
-    caption = _note("Edges: probability of the move when leaving a state (shown when at least 0.1); red: the "
-                    "typical visit order; double border: start states.")
+        return _img(_matplotlib_graph(automaton), "automaton graph") + caption
+    svg = subprocess.run(["dot", "-Tsvg"], input=automaton.to_dot().encode("utf-8"), capture_output=True,
+                         check=True).stdout
     return _img(svg, "automaton graph", "image/svg+xml") + caption
+
+
+def _matplotlib_graph(automaton: Automaton) -> bytes:
+    """The DOT output's nodes and edges, in the order of the HMM's hidden positions."""
+    model, typical = automaton.model, list(automaton.typical_visits)
+    emission_of = list(model.topology_.emission_of)
+    on_path = set(zip(typical[:-1], typical[1:]))
+    hidden = range(len(emission_of))
+    return figures.automaton_graph(
+        names=_hidden_names(automaton), stay=np.diag(model.transmat_),
+        leave=dot.leave_probabilities(model.transmat_), starts=model.startprob_ >= dot.DEFAULT_THRESHOLD,
+        highlighted={h for h in hidden if emission_of[h] in typical},
+        highlighted_edges={(i, j) for i in hidden for j in hidden if (emission_of[i], emission_of[j]) in on_path},
+        threshold=dot.DEFAULT_THRESHOLD,
+    )
+
+
+def _why(e: Explanation) -> str:
+    """The report's copy of `evoskill explain` (evoskill.explain)."""
+    def table(rows: list[dict]) -> str:
+        return pd.DataFrame(rows).to_html(index=False, float_format=lambda v: f"{v:.4f}", escape=True)
+
+    parts = [
+        _note(f"{e.key}: fitness {e.fitness:.4f}, the product of one factor per metric (the weighted "
+              f"geometric mean); most costly first."),
+        table([{"metric": c.metric, "value": c.value, "weight": c.weight, "factor": c.factor, "log term": c.term}
+               for c in e.contributions]),
+        _note(f"Group gains: how well the chosen states explain each group; selection coherence "
+              f"{e.selection_coherence:.4f}, set by the marked group."),
+        _img(figures.group_gains([g.group for g in e.gains], [g.gain for g in e.gains], [g.selected for g in e.gains]),
+             "group gains"),
+        table([{"group": g.group, "gain": g.gain, "ratio": g.ratio, "selected": "yes" if g.selected else "no",
+                "sets the coherence": "yes" if g.binding else ""} for g in e.gains]),
+        _note("Runners-up that differ by one group, the state count or the topology, and the metric that fell:"),
+    ]
+    if e.runners_up:
+        parts.append(table([
+            {"change": r.detail if r.change == "group" else f"{r.change} {r.detail}", "fitness": r.fitness,
+             "candidate": r.key, "fell": r.failure or r.fell or "", "chosen": r.chosen_value, "runner-up": r.value}
+            for r in e.runners_up]))
+    else:
+        parts.append(_note("none was evaluated"))
+    chosen = next((p.states for p in e.state_curve if p.chosen), None)
+    parts.append(_note(f"Best fitness per fitted state count for {'+'.join(e.groups)}, from the run's evaluations:"))
+    parts.append(_img(figures.state_curve([p.states for p in e.state_curve], [p.fitness for p in e.state_curve],
+                                          chosen), "state-count curve"))
+    return "\n".join(parts)
 
 
 def _hidden_names(automaton: Automaton) -> list[str]:
