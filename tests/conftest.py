@@ -72,3 +72,25 @@ def tiny_run(tmp_path_factory) -> Path:
     search = write_search(root, population=3, generations=1)
     assert cli("run", search, "--out", root / "run", "--quiet").code == 0
     return root / "run"
+
+
+@pytest.fixture(scope="session")
+def robonaut_run(tmp_path_factory):
+    """(run folder, its `run --json` summary): a short GA on four recordings of builtin:robonaut
+    over the groups AF, SF, SM, T (the informative ones are SF, SM and T), 3-5 states, symmetric."""
+    import contextlib
+    import io
+    import json
+
+    from search_helpers import write_search
+
+    from evoskill.cli import main
+
+    root = tmp_path_factory.mktemp("robonaut-run")
+    search = write_search(root, population=8, generations=3)
+    search.write_text(search.read_text().replace("states = [3, 4]", "states = [3, 5]")
+                      .replace('topologies = ["ergodic", "left-right"]', 'topologies = ["symmetric"]'))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["run", str(search), "--out", str(root / "run"), "--quiet", "--json"]) == 0
+    return root / "run", json.loads(out.getvalue())

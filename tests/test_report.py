@@ -4,6 +4,7 @@ from dataclasses import asdict
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evoskill.cli import main
@@ -66,18 +67,29 @@ def nsga2_report(wiping_path, wiping_automaton, tmp_path_factory) -> Path:
 def test_the_report_holds_every_section_with_embedded_figures(nsga2_report, wiping_automaton):
     page = nsga2_report.read_text()
     assert nsga2_report.name == "report.html"
-    for heading in ["Automaton", "Graph", "Transition matrix", "QS sequences", "Fitness over generations",
-                    "Pareto front", "Davies-Bouldin curve", "Top candidates"]:
+    for heading in ["Automaton", "Graph", "Why these groups?", "Transition matrix", "QS sequences",
+                    "Fitness over generations", "Pareto front", "Davies-Bouldin curve", "Top candidates"]:
         assert f"<h2>{heading}</h2>" in page
     sources = re.findall(r'<img alt="[^"]*" src="([^"]*)"', page)
     assert all(s.startswith(("data:image/png;base64,", "data:image/svg+xml;base64,")) for s in sources)
-    n_graph = 1 if shutil.which("dot") else 0
-    assert len(sources) == n_graph + 1 + len(wiping_automaton.sequences) + 1 + 1 + 1
+    # graph, group gains, state curve, transition matrix, QS diagrams, fitness, Pareto front, Davies-Bouldin
+    assert len(sources) == 1 + 2 + 1 + len(wiping_automaton.sequences) + 1 + 1 + 1
     assert "http://" not in page.replace("http://www.w3.org", "") and "src=\"file:" not in page
     # the top candidates: scored ones only, best first
     table = page[page.index("<h2>Top candidates</h2>"):]
     assert table.index(wiping_automaton.candidate.key()) < table.index("force|states=3") < table.index("position|")
     assert "angvel|states=4" not in table
+
+
+def test_the_why_section_shows_the_explanation(nsga2_report, wiping_automaton):
+    why = nsga2_report.read_text().split("<h2>Why these groups?</h2>")[1].split("<h2>")[0]
+    for metric in wiping_automaton.metrics:
+        assert f"<td>{metric}</td>" in why
+    for group in ("force", "angvel", "position"):
+        assert f"<td>{group}</td>" in why
+    # the fake run's neighbours of force+angvel: force alone (one group less) among them
+    assert "force|states=3|topology=ergodic" in why and "-angvel" in why
+    assert 'alt="group gains"' in why and 'alt="state-count curve"' in why
 
 
 def test_a_ga_run_has_no_pareto_section(wiping_path, wiping_automaton, tmp_path, capsys):
@@ -112,6 +124,18 @@ def chromium_state(page: Path, profile: Path) -> tuple[str, str]:
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (CI installs Debian's chromium package)")
+def test_without_graphviz_the_graph_is_drawn_by_matplotlib_and_loads_in_chromium(
+        wiping_path, wiping_automaton, tmp_path, monkeypatch):
+    run = fake_run(tmp_path, wiping_path, wiping_automaton, "ga")
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no dot
+    assert shutil.which("dot") is None
+    page = write_report(run).read_text()
+    graph = page.split("<h2>Graph</h2>")[1].split("</section>")[0]
+    assert '<img alt="automaton graph" src="data:image/png;base64,' in graph and "<pre>" not in graph
+    assert chromium_state(run / "report.html", tmp_path / "profile") == ("loaded", str(page.count("<img ")))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (CI installs Debian's chromium package)")
 def test_every_figure_loads_in_headless_chromium(nsga2_report, tmp_path):
     page = nsga2_report.read_text()
     n_images = page.count("<img ")
@@ -120,3 +144,10 @@ def test_every_figure_loads_in_headless_chromium(nsga2_report, tmp_path):
     broken = tmp_path / "broken.html"
     broken.write_text(page.replace("data:image/png;base64,", "data:image/png;base64,AAAA", 1))
     assert chromium_state(broken, tmp_path / "profile")[0] == "broken"
+
+
+def test_the_davies_bouldin_curve_has_a_log_scale(monkeypatch):
+    from evoskill.report import figures
+
+    monkeypatch.setattr(figures, "_png", lambda fig: fig.axes[0].get_yscale())
+    assert figures.davies_bouldin_curve(np.arange(2, 6), np.array([0.4, 3.0, 900.0, 17000.0]), 3) == "log"

@@ -13,8 +13,9 @@
 - The state-count curve: the best fitness of each fitted state count among the evaluations
   with the chosen groups.
 
-Only evaluations the run already made are read; the gains need one segmentation of the chosen
-candidate, taken from the exported automaton when there is one (no fitting) or fitted anew.
+Only evaluations the run already made are read (all of evaluations.csv, as the report does);
+the gains need one segmentation of the chosen candidate, taken from the exported automaton
+when there is one (no fitting) or fitted anew.
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def explain(target: str | os.PathLike, dataset: str | os.PathLike | Dataset | No
         automaton = _load_automaton(path)
         if (path.parent.parent / "run.json").exists():
             folder = RunFolder(path.parent.parent)
-    scores = [] if folder is None else [s for _, s in folder.read_scores(folder.checkpoint()[0]["evaluations"]["bytes"])]
+    scores = [] if folder is None else [s for _, s in folder.read_scores(folder.evaluations_file.stat().st_size)]
     chosen = _chosen(folder, automaton, scores)
     if automaton is not None and automaton.candidate != chosen.candidate:
         automaton = None  # exported from another candidate than the run's best: do not use its states
