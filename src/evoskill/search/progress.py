@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 LINE_INTERVAL_S = 10.0  # off a terminal: one progress line this often
 REFRESH_S = 1.0  # on a terminal: the bar's clock and ETA move this often
-BAR_FORMAT = "{percentage:3.0f}%|{bar}| {postfix}"
+BAR_FORMAT = "{percentage:3.0f}%|{bar}| {desc}"
 
 
 def clock(seconds: float) -> str:
@@ -134,7 +134,7 @@ class Progress:
                 print(f"  progress: {self.text()}", file=self.err, flush=True)
             return
         self._bar.total, self._bar.n = self.planned, self.done
-        self._bar.set_postfix_str(self.text(), refresh=False)
+        self._bar.set_description_str(self.text(), refresh=False)
         self._bar.refresh()
 
 
