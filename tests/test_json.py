@@ -56,7 +56,8 @@ def test_status_json_holds_what_status_prints(robonaut_run, capsys):
     assert f"{summary['name']} ({summary['algorithm']}, seed {summary['seed']})" in human
     assert f"finished ({summary['finished']})" in human
     assert f"generations  {summary['generations']}/{summary['generations_planned']}" in human
-    assert f"evaluations  {summary['evaluations']} ({summary['failed']} failed), cache hits {summary['cache_hits']}" in human
+    assert (f"evaluations  {summary['evaluations']} ({summary['failed']} failed), "
+            f"cache hits {summary['cache_hits']}") in human
     assert f"best         {best['fitness']:.4f}  {best['key']}" in human
     assert all(f"{m} {v:.3f}" in human for m, v in best["metrics"].items())
     assert f"mean {summary['last_generation']['mean_fitness']:.4f}" in human

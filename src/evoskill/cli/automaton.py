@@ -19,7 +19,8 @@ def add_commands(commands) -> None:
         "visit sequence.",
         "evoskill decode results/robonaut-demo/best/automaton.json builtin:robonaut -o states.csv",
     )
-    decode.add_argument("automaton", metavar="AUTOMATON", help="automaton file (JSON), e.g. RUN_DIR/best/automaton.json")
+    decode.add_argument("automaton", metavar="AUTOMATON",
+                        help="automaton file (JSON), e.g. RUN_DIR/best/automaton.json")
     decode.add_argument("dataset", metavar="DATASET", help="dataset folder or builtin:NAME")
     decode.add_argument("-o", "--out", metavar="CSV", required=True, help="table: recording, t, state")
     decode.add_argument("--force", action="store_true", help="replace an existing output file")

@@ -70,14 +70,12 @@ def _landscape(args: argparse.Namespace) -> int:
     talk = sys.stderr if args.json else sys.stdout
     print(f"{spec.name}: evaluating {count} of {size} candidates on {dataset!r} with {spec.workers} worker(s)",
           file=talk)
-    progress = None if args.quiet else Progress()
-    try:
-        if progress is not None:
+    if args.quiet:
+        scores = landscape.run(spec, dataset)
+    else:
+        with Progress() as progress:
             progress.plan(0, count)
-        scores = landscape.run(spec, dataset, progress and (lambda done, total, score: progress.evaluated(done, score)))
-    finally:
-        if progress is not None:
-            progress.close()
+            scores = landscape.run(spec, dataset, lambda done, total, score: progress.evaluated(done, score))
     landscape.write_csv(scores, out)
     failed = sum(not s.ok for s in scores)
     if args.json:

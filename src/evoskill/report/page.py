@@ -73,7 +73,7 @@ def write_report(run: str | os.PathLike, out: str | os.PathLike | None = None,
     sections = [
         ("Automaton", _summary(automaton, spec.name)),
         ("Graph", _graph(automaton)),
-        ("Why these groups?", _why(explain(folder.path / "best" / "automaton.json", data))),
+        ("Why these groups?", _why(explain(path, data))),
         ("Transition matrix", _img(figures.transition_heatmap(automaton.model.transmat_, _hidden_names(automaton)),
                                    "transition matrix")),
         ("QS sequences", _qs_diagrams(automaton, decoded)),
