@@ -1,6 +1,7 @@
 """evoskill explain (evoskill.explain): why a run chose its groups, states and topology."""
 
 import math
+import shutil
 
 import pytest
 
@@ -85,3 +86,12 @@ def test_an_automaton_outside_a_run_needs_its_dataset(robonaut_run, tmp_path, ca
     assert main(["explain", str(alone), "--dataset", str(dataset)]) == 0
     printed = capsys.readouterr().out
     assert "0 evaluations of the run read" in printed and "none evaluated" in printed
+
+
+def test_a_run_without_its_exported_automaton_fits_the_best_candidate_again(explained, robonaut_run, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(robonaut_run[0], copy)
+    shutil.rmtree(copy / "best")
+    again = explain(copy)
+    assert again.key == explained.key and again.fitness == explained.fitness
+    assert [(g.group, g.gain) for g in again.gains] == [(g.group, g.gain) for g in explained.gains]
