@@ -106,3 +106,21 @@ def test_landscape_json_holds_the_top_entries(tmp_path, capsys):
     table = human.splitlines()[2:4]
     assert [line.split()[1] for line in table] == [f"{e['fitness']:.4f}" for e in doc["top"]]
     assert [line.split()[2] for line in table] == ["+".join(e["groups"]) for e in doc["top"]]
+
+
+def test_a_stopped_run_still_prints_its_summary(robonaut_run, tmp_path, monkeypatch, capsys):
+    import signal
+
+    from evoskill.search.run import Search
+    from evoskill.search.signals import Stopped
+
+    def stopped(self, *args):
+        raise Stopped(signal.SIGINT)
+
+    monkeypatch.setattr(Search, "run", stopped)
+    copy = tmp_path / "copy"
+    shutil.copytree(robonaut_run[0], copy)
+    assert main(["resume", str(copy), "--json", "--quiet"]) == 130
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stopped"] == "SIGINT" and summary["exported"] is None
+    assert summary["best"] == robonaut_run[1]["best"]
