@@ -17,6 +17,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 DPI = 90
 HIGHLIGHT = "#d62728"  # the DOT output's colour of the typical visit order
+BEND = 0.15  # the automaton graph's arcs: how far they bow, relative to their length
 
 
 def _png(fig) -> bytes:
@@ -118,27 +119,29 @@ def automaton_graph(names: Sequence[str], stay: np.ndarray, leave: np.ndarray, s
     n = len(names)
     angles = np.pi / 2 - 2 * np.pi * np.arange(n) / n
     xy = np.column_stack([np.cos(angles), np.sin(angles)])
-    radius = min(0.22, 0.85 * np.sin(np.pi / n))  # neighbours on the circle do not touch
+    radius = min(0.2, 0.55 * np.sin(np.pi / n))  # room for an arrow between neighbours on the circle
+    font = 8 if n <= 8 else 7
     size, limit = 7.0, 1.3  # inches, data units either side of the centre
     shrink = radius * size * 72 / (2 * limit)  # the radius in points: arrows end at the border
     fig, ax = plt.subplots(figsize=(size, size))
     for i, j in zip(*np.nonzero(leave >= max(threshold, np.finfo(float).tiny))):
         red = (i, j) in highlighted_edges
         ax.add_patch(FancyArrowPatch(
-            xy[i], xy[j], connectionstyle="arc3,rad=0.15", arrowstyle="-|>", mutation_scale=14,
+            xy[i], xy[j], connectionstyle=f"arc3,rad={BEND}", arrowstyle="-|>", mutation_scale=14,
             shrinkA=shrink, shrinkB=shrink + 2, linewidth=2.0 if red else 1.0,
             color=HIGHLIGHT if red else "0.35", zorder=1,
         ))
-        # beside the arc's middle, on the side it bends to
-        middle = (xy[i] + xy[j]) / 2 + 0.1 * np.array([xy[j][1] - xy[i][1], xy[i][0] - xy[j][0]])
-        ax.text(*middle, f"{leave[i, j]:.2f}", fontsize=8, ha="center", va="center", zorder=3,
+        # beside the arc's middle (the chord's middle moved by BEND / 2 of the chord), on its outer side
+        normal = np.array([xy[j][1] - xy[i][1], xy[i][0] - xy[j][0]])
+        middle = (xy[i] + xy[j]) / 2 + BEND / 2 * normal + 0.07 * normal / np.linalg.norm(normal)
+        ax.text(*middle, f"{leave[i, j]:.2f}", fontsize=font, ha="center", va="center", zorder=3,
                 color=HIGHLIGHT if red else "0.2", bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none"})
     for h in range(n):
         color = HIGHLIGHT if h in highlighted else "black"
         ax.add_patch(Circle(xy[h], radius, fc="white", ec=color, linewidth=2 if h in highlighted else 1, zorder=2))
         if starts[h]:
             ax.add_patch(Circle(xy[h], radius * 1.12, fc="none", ec=color, linewidth=1, zorder=2))
-        ax.text(*xy[h], f"{names[h]}\nstay {stay[h]:.3f}", ha="center", va="center", fontsize=8, zorder=3)
+        ax.text(*xy[h], f"{names[h]}\nstay {stay[h]:.3f}", ha="center", va="center", fontsize=font, zorder=3)
     ax.set_xlim(-limit, limit)
     ax.set_ylim(-limit, limit)
     ax.set_aspect("equal")
