@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from evoskill.cli.output import add_json, print_json
+from evoskill.cli.output import add_command, add_json, print_json
 
 
-def add_command(commands) -> None:
-    from evoskill.cli.output import add_command as add
-
-    explain = add(
+def add_commands(commands) -> None:
+    explain = add_command(
         commands, "explain", "say why a run chose its groups, states and topology",
         "Explain a run's best candidate (or an exported automaton's): what each metric contributed to "
         "the fitness, every group's gain (how well the chosen states explain it) and whether it was "

@@ -54,7 +54,7 @@ def add_commands(commands) -> None:
     add_json(status, "the summary")
     status.set_defaults(handler=_status)
 
-    explain.add_command(commands)
+    explain.add_commands(commands)  # between status and export: the order of the workflow
 
     export = add_command(
         commands, "export", "export the best automaton of a run",
