@@ -1,14 +1,14 @@
-"""evoskill explain (evoskill.explain): why a run chose its groups, states and topology."""
+"""evoskill explain (evoskill.report.explain): why a run chose its groups, states and topology."""
 
 import math
 import shutil
 
 import pytest
 
+from evoskill.candidate import Candidate
 from evoskill.cli import main
 from evoskill.errors import EvoskillError
-from evoskill.explain import change, contributions, explain
-from evoskill.fitness import Candidate
+from evoskill.report.explain import CHANGES, change, contributions, explain
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_runners_up_differ_by_one_change_and_name_the_metric_that_fell(explained
     assert explained.runners_up and explained.evaluations == robonaut_run[1]["evaluations"]
     chosen = {c.metric: c.value for c in explained.contributions}
     for runner in explained.runners_up:
-        assert runner.fitness <= explained.fitness and runner.change in ("group", "states", "topology")
+        assert runner.fitness <= explained.fitness and runner.change in CHANGES
         if runner.failure is None:
             assert runner.chosen_value == chosen[runner.fell] and runner.value < runner.chosen_value
     groups = [r for r in explained.runners_up if r.change == "group"]
@@ -60,7 +60,7 @@ def test_the_state_curve_holds_the_chosen_candidate(explained):
     assert all(p.key.startswith("+".join(explained.groups) + "|") for p in explained.state_curve)
 
 
-def test_one_change_is_a_group_the_state_count_or_the_topology():
+def test_one_change_is_a_group_or_one_gene():
     chosen = Candidate(("SF", "SM"), 4, "ergodic")
     assert change(chosen, Candidate(("SF", "SM", "T"), 4, "ergodic")) == ("group", "+T")
     assert change(chosen, Candidate(("SF",), 4, "ergodic")) == ("group", "-SM")
@@ -68,8 +68,12 @@ def test_one_change_is_a_group_the_state_count_or_the_topology():
     assert change(chosen, Candidate(("SF", "SM"), 4, "left-right")) == ("topology", "ergodic -> left-right")
     assert change(chosen, Candidate(("SF", "T"), 4, "ergodic")) is None
     assert change(chosen, Candidate(("SF", "SM"), 5, "left-right")) is None
-    assert change(chosen, Candidate(("SF", "SM"), 4, "ergodic", drop_threshold=1.0)) is None
+    assert change(chosen, Candidate(("SF", "SM"), 4, "ergodic", drop_threshold=1.0)) == ("drop_threshold", "2.0 -> 1.0")
+    assert change(chosen, Candidate(("SF", "SM"), 4, "ergodic", covariance="full")) == ("covariance", "diag -> full")
+    assert change(chosen, Candidate(("SF", "T"), 4, "ergodic", covariance="full")) is None
+    assert change(chosen, Candidate(("SF", "SM", "T"), 4, "ergodic", covariance="full")) is None
     assert change(chosen, chosen) is None
+    assert CHANGES == ("group", "states", "topology", "drop_threshold", "drop_mode", "covariance")
 
 
 def test_an_automaton_file_in_its_run_folder_explains_the_same(explained, robonaut_run):

@@ -1,4 +1,4 @@
-"""`evoskill explain`: why a run chose its groups (the reasoning lives in evoskill.explain)."""
+"""`evoskill explain`: why a run chose its groups (the reasoning lives in evoskill.report.explain)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ def add_commands(commands) -> None:
         commands, "explain", "say why a run chose its groups, states and topology",
         "Explain a run's best candidate (or an exported automaton's): what each metric contributed to "
         "the fitness, every group's gain (how well the chosen states explain it) and whether it was "
-        "selected, the best runners-up that differ by one group, the state count or the topology with "
+        "selected, the best runners-up that differ by one group or one gene (states, topology, drop rule, "
+        "covariance) with "
         "the metric that fell, and the fitness against the state count for the chosen groups. Reads the "
         "evaluations already made; fits nothing when the run has exported its automaton.",
         "evoskill explain results/robonaut-demo\n"
@@ -28,7 +29,7 @@ def add_commands(commands) -> None:
 
 
 def _explain(args: argparse.Namespace) -> int:
-    from evoskill.explain import explain
+    from evoskill.report.explain import explain
 
     explanation = explain(args.target, args.dataset)
     if args.json:

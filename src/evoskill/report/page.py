@@ -1,7 +1,7 @@
 """`evoskill report`: one self-contained HTML page of a run (every image embedded as a data URI).
 
 Sections: the exported automaton's summary, its graph (Graphviz when ``dot`` is installed,
-matplotlib otherwise), why these groups (evoskill.explain), the transition-matrix heat
+matplotlib otherwise), why these groups (evoskill.report.explain), the transition-matrix heat
 map (thesis Fig. 4.11), the QS diagram of every training recording with its reference labels
 underneath (Fig. 2.6), fitness over generations, the Pareto front of an NSGA-II run, the
 Davies-Bouldin curve of the exported feature set and the top candidates. A small script marks
@@ -24,7 +24,7 @@ from evoskill.atomic import write_atomic
 from evoskill.automaton import Automaton, dot
 from evoskill.cluster import FCM
 from evoskill.cluster.validity import validity_curve
-from evoskill.explain import Explanation, explain
+from evoskill.report.explain import Explanation, explain
 from evoskill.search.store import METRICS, RunFolder, RunFolderError
 
 from . import figures
@@ -151,7 +151,7 @@ def _matplotlib_graph(automaton: Automaton) -> bytes:
 
 
 def _why(e: Explanation) -> str:
-    """The report's copy of `evoskill explain` (evoskill.explain)."""
+    """The report's copy of `evoskill explain` (evoskill.report.explain)."""
     def table(rows: list[dict]) -> str:
         return pd.DataFrame(rows).to_html(index=False, float_format=lambda v: f"{v:.4f}", escape=True)
 
@@ -166,7 +166,8 @@ def _why(e: Explanation) -> str:
              "group gains"),
         table([{"group": g.group, "gain": g.gain, "ratio": g.ratio, "selected": "yes" if g.selected else "no",
                 "sets the coherence": "yes" if g.binding else ""} for g in e.gains]),
-        _note("Runners-up that differ by one group, the state count or the topology, and the metric that fell:"),
+        _note("Runners-up that differ by one group or one gene (states, topology, drop rule, covariance), "
+              "and the metric that fell:"),
     ]
     if e.runners_up:
         parts.append(table([

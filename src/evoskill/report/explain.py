@@ -8,8 +8,9 @@
   group, its ratio to the best explained group, and whether it is selected. The selection
   coherence is the smallest of the ratios of the selected groups and of ``1 - ratio`` of the
   left-out ones; the group that sets it is marked ``binding``.
-- Runners-up: the best evaluated candidates that differ from the chosen one by one group,
-  the state count or the topology, and the metric that fell the most (in log terms) for each.
+- Runners-up: the best evaluated candidates that differ from the chosen one by one group
+  or one gene (evoskill.candidate.GENES: the state count, the topology, RCA's drop rule,
+  the covariance), and the metric that fell the most (in log terms) for each.
 - The state-count curve: the best fitness of each fitted state count among the evaluations
   with the chosen groups.
 
@@ -29,11 +30,12 @@ import numpy as np
 
 from evoskill import fitness, qs
 from evoskill.data import Dataset, load_dataset
+from evoskill.candidate import GENES, Candidate
 from evoskill.errors import EvoskillError
-from evoskill.fitness import Candidate, Score, Settings
+from evoskill.fitness import Score, Settings
 
 RUNNERS_UP_PER_CHANGE = 3
-CHANGES = ("group", "states", "topology")
+CHANGES = ("group", *(g.column for g in GENES))
 
 
 @dataclass(frozen=True)
@@ -57,8 +59,8 @@ class GroupGain:
 @dataclass(frozen=True)
 class RunnerUp:
     key: str
-    change: str  # "group", "states" or "topology"
-    detail: str  # "+AF", "-T", "6 -> 5", "symmetric -> ergodic"
+    change: str  # "group" or the gene's column: "states", "topology", "drop_threshold", "drop_mode", "covariance"
+    detail: str  # "+AF", "-T", "6 -> 5", "symmetric -> ergodic", "diag -> full"
     fitness: float
     failure: str | None
     fell: str | None  # the metric whose log term fell the most; None for a failed candidate
@@ -195,23 +197,20 @@ def group_gains(gains: dict[str, float], selected) -> tuple[GroupGain, ...]:
 
 
 def change(chosen: Candidate, other: Candidate) -> tuple[str, str] | None:
-    """(kind, detail) if ``other`` differs from ``chosen`` by one group, the state count or the
-    topology alone; None otherwise."""
-    same_drop = (chosen.drop_threshold, chosen.drop_mode) == (other.drop_threshold, other.drop_mode)
-    if not same_drop or chosen == other:
+    """(kind, detail) if ``other`` differs from ``chosen`` by one group or by one gene of
+    evoskill.candidate.GENES alone (kind "group" or the gene's column: "states", "topology",
+    "drop_threshold", "drop_mode", "covariance"); None otherwise."""
+    if chosen == other:
         return None
     a, b = set(chosen.groups), set(other.groups)
-    same_states, same_topology = chosen.n_states == other.n_states, chosen.topology == other.topology
-    if same_states and same_topology and len(a ^ b) == 1:
+    genes = [g for g in GENES if getattr(chosen, g.name) != getattr(other, g.name)]
+    if not genes and len(a ^ b) == 1:
         (group,) = a ^ b
         return "group", ("+" if group in b else "-") + group
-    if a != b:
+    if a != b or len(genes) != 1:
         return None
-    if same_topology:
-        return "states", f"{chosen.n_states} -> {other.n_states}"
-    if same_states:
-        return "topology", f"{chosen.topology} -> {other.topology}"
-    return None
+    (gene,) = genes
+    return gene.column, f"{gene.text(getattr(chosen, gene.name))} -> {gene.text(getattr(other, gene.name))}"
 
 
 def runners_up(chosen: Score, scores: list[Score], weights: dict[str, float]) -> tuple[RunnerUp, ...]:
