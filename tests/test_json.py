@@ -7,6 +7,7 @@ import shutil
 import pytest
 from search_helpers import write_search
 
+from evoskill.candidate import GENES
 from evoskill.cli import main
 from evoskill.search.store import RunFolder
 
@@ -38,6 +39,7 @@ def test_run_json_is_the_final_summary(robonaut_run):
     assert summary["best"]["key"] == body["best"]["key"] and summary["best"]["fitness"] == body["best"]["fitness"]
     assert summary["evaluations"] == len(RunFolder(run).evaluations())
     assert set(summary["best"]["metrics"]) >= {"symmetry", "selection_coherence"}
+    assert set(summary["best"]) >= {g.column for g in GENES} and summary["best"]["covariance"] == "diag"
 
 
 def test_resume_json_prints_the_summary_and_nothing_else(robonaut_run, tmp_path, capsys):

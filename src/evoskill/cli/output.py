@@ -29,8 +29,9 @@ def print_json(document: dict) -> None:
 
 def score_document(score) -> dict:
     """A scored candidate (fitness.Score) as JSON: what a row of the landscape table holds."""
+    from evoskill.candidate import GENES
+
     c = score.candidate
-    return {"key": c.key(), "groups": list(c.groups), "states": c.n_states, "topology": c.topology,
-            "drop_threshold": c.drop_threshold, "drop_mode": c.drop_mode, "fitness": score.fitness,
-            "fitted_states": score.n_states, "rca_clusters": score.n_clusters, "metrics": score.metrics,
-            "failure": score.failure}
+    return {"key": c.key(), "groups": list(c.groups), **{g.column: getattr(c, g.name) for g in GENES},
+            "fitness": score.fitness, "fitted_states": score.n_states, "rca_clusters": score.n_clusters,
+            "metrics": score.metrics, "failure": score.failure}
