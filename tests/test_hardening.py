@@ -247,7 +247,7 @@ def _another_dataset(run, tmp_path):
     return info, other
 
 
-def test_resume_export_and_report_refuse_another_dataset(tmp_path, tiny_run):
+def test_resume_export_report_and_explain_refuse_another_dataset(tmp_path, tiny_run):
     run = copy_run(tiny_run, tmp_path / "run")
     info, other = _another_dataset(run, tmp_path)
     original = info["dataset"]
@@ -256,15 +256,16 @@ def test_resume_export_and_report_refuse_another_dataset(tmp_path, tiny_run):
     before = snapshot(run)
     expected = f"dataset {other} is not the dataset of run {run}: its recordings differ"
     for command in (["resume", run, "--generations", "2", "--quiet"], ["export", run, "-o", tmp_path / "a.json"],
-                    ["report", run, "-o", tmp_path / "r.html"]):
+                    ["report", run, "-o", tmp_path / "r.html"], ["explain", run]):
         result = cli(*command)
         assert result.code == 1 and expected in result.error_line
     assert snapshot(run) == before and not (tmp_path / "a.json").exists() and not (tmp_path / "r.html").exists()
     # the report's --dataset is checked the same way; the run's own dataset passes
     info["dataset"] = original
     (run / "run.json").write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
-    result = cli("report", run, "--dataset", other, "-o", tmp_path / "r.html")
-    assert result.code == 1 and f"dataset {other} is not the dataset of run" in result.error_line
+    for command in (["report", run, "--dataset", other, "-o", tmp_path / "r.html"], ["explain", run, "--dataset", other]):
+        result = cli(*command)
+        assert result.code == 1 and f"dataset {other} is not the dataset of run" in result.error_line
     assert cli("export", run, "-o", tmp_path / "a.json").code == 0
 
 

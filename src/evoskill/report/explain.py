@@ -112,7 +112,7 @@ def explain(target: str | os.PathLike, dataset: str | os.PathLike | Dataset | No
         automaton = _load_automaton(path)
         if (path.parent.parent / "run.json").exists():
             folder = RunFolder(path.parent.parent)
-    scores = [] if folder is None else [s for _, s in folder.read_scores(folder.evaluations_file.stat().st_size)]
+    scores = [] if folder is None else [s for _, s in folder.read_scores(folder.checkpoint()[0]["evaluations"])]
     chosen = _chosen(folder, automaton, scores)
     if automaton is not None and automaton.candidate != chosen.candidate:
         automaton = None  # exported from another candidate than the run's best: do not use its states
@@ -158,11 +158,11 @@ def _settings(values: dict) -> Settings:
 def _dataset(dataset, folder) -> Dataset:
     if isinstance(dataset, Dataset):
         return dataset
-    if dataset is not None:
-        return load_dataset(dataset)
-    if folder is None:
+    if folder is not None:
+        return folder.dataset(dataset)  # checked against the run's fingerprint
+    if dataset is None:
         raise EvoskillError("this automaton is not in a run folder: name its training dataset with --dataset")
-    return folder.dataset()
+    return load_dataset(dataset)
 
 
 def _segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> np.ndarray:
