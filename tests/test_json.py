@@ -80,7 +80,8 @@ def test_explain_json_holds_what_explain_prints(robonaut_run, capsys):
 
 def test_decode_json_holds_the_visit_sequences(automaton, dataset, tmp_path, capsys):
     out = tmp_path / "states.csv"
-    human, doc = run_both(capsys, ["decode", str(automaton), str(dataset), "-o", str(out)])
+    # the --json run replaces the table the first run wrote: --force
+    human, doc = run_both(capsys, ["decode", str(automaton), str(dataset), "-o", str(out), "--force"])
     assert doc["out"] == str(out) and out.exists()
     assert all(f"  {key}: {' '.join(visits)}" in human for key, visits in doc["visits"].items())
     assert f"wrote {doc['samples']} decoded samples of {doc['recordings']} recordings" in human
