@@ -12,16 +12,33 @@ from evoskill.cli.outputs import check_output, count, dataset_inputs
 
 def add_commands(commands) -> None:
     simulate = add_command(
-        commands, "simulate", "write the simulated Robonaut reach-and-grasp dataset to a folder",
+        commands, "simulate",
+        "write a simulated dataset to a folder: Robonaut reach-and-grasp (scalable) or a suite task",
         "Write the simulated Robonaut reach-and-grasp data (9 locations x 5 repetitions, 110 channels, "
-        "reference labels) as a dataset folder, for any seed. builtin:robonaut is the seed-0 dataset.",
-        "evoskill simulate /tmp/robonaut --seed 3",
+        "reference labels) as a dataset folder, for any seed; builtin:robonaut is the seed-0 dataset. "
+        "The scaling options make it larger or smaller (--preset surgical: 38 recordings, 76 channels in "
+        "16 groups). With --task NAME, write a task of the simulated suite instead, with its truth in "
+        "truth.json beside dataset.toml.",
+        "evoskill simulate /tmp/robonaut --seed 3\n"
+        "evoskill simulate /tmp/surgical --preset surgical\n"
+        "evoskill simulate /tmp/chain --task chain-k3-easy",
     )
     simulate.add_argument("out_dir", metavar="OUT_DIR", help="new folder, created with its parent folders")
-    simulate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    simulate.add_argument("--seed", type=int, help="random seed (default 0; a suite task's own seed)")
     simulate.add_argument(
         "--force", action="store_true", help="replace OUT_DIR if it holds a dataset (never any other folder or file)"
     )
+    task = simulate.add_argument_group("a suite task (truth.json is written beside dataset.toml)")
+    task.add_argument("--task", metavar="NAME", help="a task of the suite file")
+    task.add_argument("--suite", metavar="TOML", default="benchmarks/suite.toml",
+                      help="suite file (default benchmarks/suite.toml)")
+    scale = simulate.add_argument_group("scaling the Robonaut data")
+    scale.add_argument("--recordings", type=int, metavar="N", help="recordings, 5 per location (default 45)")
+    scale.add_argument("--duration-scale", type=float, metavar="S", help="segment durations x S (default 1)")
+    scale.add_argument("--channels-scale", type=float, metavar="C", help="channels per group x C (default 1)")
+    scale.add_argument("--groups", type=int, metavar="G", help="sensor groups; beyond 8, copies (default 8)")
+    scale.add_argument("--preset", choices=["surgical"],
+                       help="surgical: 38 recordings, about 40k samples at 10 Hz, 76 channels in 16 groups")
     simulate.set_defaults(handler=_simulate)
 
     land = add_command(
@@ -45,10 +62,28 @@ def add_commands(commands) -> None:
     land.set_defaults(handler=_landscape)
 
 
-def _simulate(args: argparse.Namespace) -> int:
-    from evoskill.data.simulate import write_robonaut
+_SCALE_OPTIONS = {"recordings": "recordings", "duration_scale": "duration", "channels_scale": "channels",
+                  "groups": "groups"}
 
-    path = write_robonaut(args.out_dir, seed=args.seed, overwrite=args.force)
+
+def _simulate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from evoskill.data.simulate import SURGICAL, Scale, write_robonaut
+    from evoskill.data.tasks import suite_task, write_task
+    from evoskill.errors import EvoskillError
+
+    given = {field: getattr(args, option) for option, field in _SCALE_OPTIONS.items() if getattr(args, option) is not None}
+    if args.task is not None:
+        if given or args.preset:
+            raise EvoskillError("--task cannot be combined with the Robonaut scaling options")
+        spec, seed = suite_task(args.suite, args.task)
+        seed = seed if args.seed is None else args.seed
+        path = write_task(args.out_dir, spec, seed, overwrite=args.force)
+        print(f"wrote simulated task '{spec.name}' (seed {seed}) to {path}, truth in {path / 'truth.json'}")
+        return 0
+    scale = replace(SURGICAL if args.preset == "surgical" else Scale(), **given).check()
+    path = write_robonaut(args.out_dir, seed=args.seed or 0, overwrite=args.force, scale=scale)
     print(f"wrote simulated Robonaut dataset to {path}")
     return 0
 

@@ -34,10 +34,18 @@ top of regimes of their own, drift and glitches. A model on all groups is theref
 towards location and regimes instead of the task.
 
 Values are quantised to 1e-4 (sensor resolution), so a written dataset reads back exactly.
+
+Scaling (``Scale``, for measuring cost): more or fewer recordings (5 repetitions per location),
+longer segments, more or fewer channels per group (the extra channels are fixed random
+mixtures of the group's channels plus noise; fewer keeps the first ones) and more groups (each
+extra group is a fixed random rotation of an existing group plus noise, so copies of SF, SM
+and T are informative too). ``SURGICAL`` is a preset of that size: 38 recordings, about 40k
+samples at 10 Hz, 76 channels in 16 groups.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +59,7 @@ from evoskill.data.model import Dataset
 from evoskill.data.spec import preprocess_settings
 from evoskill.data.tables import Table
 from evoskill.data.writer import write_folder, write_table
+from evoskill.errors import DatasetError
 
 ARM_RATE_HZ = 10.0
 HAND_RATE_HZ = 31.25
@@ -96,6 +105,7 @@ ARM_COLUMNS = (
     + tuple(f"joint_position_{j}" for j in _JOINTS)
     + GROUPS["JTS"] + GROUPS["JTA"]
 )  # fmt: skip
+HAND_GROUPS = ("T", "FF")
 HAND_COLUMNS = (
     GROUPS["FF"]
     + tuple(f"finger_position_{j}" for j in _FINGER_JOINTS)
@@ -183,8 +193,84 @@ def _progress(t: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     return smooth(reach) - smooth(back)
 
 
-def _simulate_recording(rng: np.random.Generator, location: _Location, home: np.ndarray):
-    seconds = SEGMENT_SECONDS * location.speed * np.exp(rng.normal(0, 0.2, size=len(SEGMENT_SECONDS)))
+@dataclass(frozen=True)
+class Scale:
+    """The size of the simulated dataset; the default is ``builtin:robonaut``."""
+
+    recordings: int = N_LOCATIONS * N_REPETITIONS
+    duration: float = 1.0  # segment durations x this
+    channels: float = 1.0  # channels per group x this (rounded, at least 1)
+    groups: int = len(GROUPS)
+
+    def check(self) -> Scale:
+        for key, value, low, high in (("recordings", self.recordings, 1, 1000), ("groups", self.groups, 1, 64)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise DatasetError(f"{key} must be an integer in [{low}, {high}], got {value!r}")
+        for key, value, high in (("duration scale", self.duration, 50.0), ("channels scale", self.channels, 20.0)):
+            if not 0 < value <= high:
+                raise DatasetError(f"{key} must be in (0, {high:g}], got {value!r}")
+        return self
+
+    @property
+    def locations(self) -> int:
+        return math.ceil(self.recordings / N_REPETITIONS)
+
+
+SURGICAL = Scale(recordings=38, duration=1.75, channels=0.85, groups=16)
+
+
+def scaled_groups(scale: Scale = Scale()) -> dict[str, tuple[str, ...]]:
+    """The groups of a scaled dataset: resized originals, then copies named SF2, SM2, ..."""
+    groups = {}
+    for name, columns in list(GROUPS.items())[: scale.groups]:
+        size = max(1, round(len(columns) * scale.channels))
+        groups[name] = columns[:size] + tuple(f"{name}_mix{i + 1}" for i in range(size - len(columns)))
+    for i in range(max(0, scale.groups - len(GROUPS))):
+        source, copy = list(GROUPS)[i % len(GROUPS)], i // len(GROUPS) + 2
+        groups[f"{source}{copy}"] = tuple(f"{c}_copy{copy}" for c in groups[source])
+    return groups
+
+
+def _widening(seed: int, scale: Scale) -> dict[str, tuple[str, np.ndarray]]:
+    """New group -> (the group it is made from, the fixed map from that group's channels)."""
+    rng = np.random.default_rng([seed, 1])
+    groups = scaled_groups(scale)
+    maps = {}
+    for name, columns in groups.items():
+        if name in GROUPS and len(columns) > len(GROUPS[name]):
+            mix = rng.normal(size=(len(GROUPS[name]), len(columns) - len(GROUPS[name])))
+            maps[name] = (name, mix / np.linalg.norm(mix, axis=0))
+        elif name not in GROUPS:
+            source = name.rstrip("0123456789")
+            maps[name] = (source, np.linalg.qr(rng.normal(size=(len(groups[source]),) * 2))[0])
+    return maps
+
+
+def _widen(tables: dict[str, Table], maps: dict, groups: dict, rng: np.random.Generator) -> dict[str, Table]:
+    """The stream tables with the columns of the widened and copied groups appended."""
+    values = {}
+    for stream, table in tables.items():
+        index = {c: i for i, c in enumerate(table.columns)}
+        values.update({c: table.values[:, i] for c, i in index.items()})
+    added = {s: [] for s in tables}
+    for name, (source, matrix) in maps.items():
+        inputs = GROUPS[source] if name == source else groups[source]
+        new_columns = groups[name][len(GROUPS[name]):] if name == source else groups[name]
+        mixed = np.column_stack([values[c] for c in inputs]) @ matrix
+        mixed += rng.normal(size=mixed.shape) * 0.1 * (mixed.std(axis=0) + 1e-3)
+        mixed = np.round(mixed, DECIMALS)
+        values.update(zip(new_columns, mixed.T))
+        stream = "hand" if source in HAND_GROUPS else "arm"
+        added[stream] += list(new_columns)
+    return {
+        s: Table(t.columns + tuple(added[s]), np.column_stack([t.values] + [values[c] for c in added[s]]), t.time, t.labels)
+        if added[s] else t
+        for s, t in tables.items()
+    }
+
+
+def _simulate_recording(rng: np.random.Generator, location: _Location, home: np.ndarray, duration_scale: float = 1.0):
+    seconds = duration_scale * SEGMENT_SECONDS * location.speed * np.exp(rng.normal(0, 0.2, size=len(SEGMENT_SECONDS)))
     bounds = np.concatenate([[0.0], np.cumsum(seconds)])
     duration = bounds[-1]
     t_arm = np.arange(int(duration * ARM_RATE_HZ)) / ARM_RATE_HZ
@@ -269,8 +355,9 @@ def _hand_pose(posture: np.ndarray) -> np.ndarray:
     return pose
 
 
-def simulate_tables(seed: int = 0):
+def simulate_tables(seed: int = 0, scale: Scale = Scale()):
     """Per-recording stream tables: [(name, location, repetition, {"arm": Table, "hand": Table})]."""
+    scale.check()
     rng = np.random.default_rng(seed)
     home = np.array([0.0, -0.2, 0.0, 1.2, 0.0, 0.3, 0.0])
     locations = [
@@ -280,30 +367,43 @@ def simulate_tables(seed: int = 0):
             wrist_offset=rng.normal(0, 4.0, 6),
             speed=float(np.exp(rng.normal(0, 0.1))),
         )
-        for _ in range(N_LOCATIONS)
+        for _ in range(max(N_LOCATIONS, scale.locations))
     ]
+    maps, groups = _widening(seed, scale), scaled_groups(scale)
     recordings = []
-    for loc_index, location in enumerate(locations, start=1):
-        for rep in range(1, N_REPETITIONS + 1):
-            arm, hand = _simulate_recording(rng, location, home)
-            recordings.append((f"loc{loc_index}_rep{rep}", loc_index, rep, {"arm": arm, "hand": hand}))
+    for index in range(scale.recordings):
+        loc_index, rep = index // N_REPETITIONS + 1, index % N_REPETITIONS + 1
+        arm, hand = _simulate_recording(rng, locations[loc_index - 1], home, scale.duration)
+        tables = _widen({"arm": arm, "hand": hand}, maps, groups, rng) if maps else {"arm": arm, "hand": hand}
+        recordings.append((f"loc{loc_index}_rep{rep}", loc_index, rep, tables))
     return recordings
 
 
-def _dataset_toml(seed: int, recordings) -> dict:
+def _dataset_toml(seed: int, recordings, scale: Scale = Scale()) -> dict:
+    groups = scaled_groups(scale)
+    source = f"evoskill simulate --seed {seed}"
+    if scale != Scale():
+        source += (f" --recordings {scale.recordings} --duration-scale {scale.duration:g}"
+                   f" --channels-scale {scale.channels:g} --groups {scale.groups}")
     return {
         "name": "robonaut-sim",
         "description": (
             "Simulated Robonaut reach-and-grasp: 9 locations x 5 repetitions, arm stream 62 "
             "channels at 10 Hz, hand stream 48 channels at 31.25 Hz; label = true qualitative "
             "state (1..6, visit order 1,2,3,4,5,6,5,4,3,2,1). Informative groups: SF, SM, T."
+            + ("" if scale == Scale() else (
+                f" Scaled: {scale.recordings} recordings, {sum(map(len, groups.values()))} grouped "
+                f"channels in {len(groups)} groups (copies of SF, SM and T are informative too)."))
         ),
-        "source": f"evoskill simulate --seed {seed}",
+        "source": source,
         "license": "CC0-1.0",
         "align_to": "arm",
         "streams": {"arm": {"rate_hz": ARM_RATE_HZ}, "hand": {"rate_hz": HAND_RATE_HZ}},
-        "groups": {name: list(cols) for name, cols in GROUPS.items()},
-        "preprocess": {"unit_vector": ["AF", "AM", "SF", "SM"], "smoothing_window": 5},
+        "groups": {name: list(cols) for name, cols in groups.items()},
+        "preprocess": {
+            "unit_vector": [g for g in groups if g.rstrip("0123456789") in ("AF", "AM", "SF", "SM")],
+            "smoothing_window": 5,
+        },
         "recordings": [
             {
                 "files": {s: f"recordings/{name}_{s}.csv" for s in streams},
@@ -315,10 +415,10 @@ def _dataset_toml(seed: int, recordings) -> dict:
     }
 
 
-def robonaut_dataset(seed: int = 0) -> Dataset:
+def robonaut_dataset(seed: int = 0, scale: Scale = Scale()) -> Dataset:
     """The simulated dataset in memory, exactly as ``load_dataset`` reads its written folder."""
-    tables = simulate_tables(seed)
-    doc = _dataset_toml(seed, tables)
+    tables = simulate_tables(seed, scale)
+    doc = _dataset_toml(seed, tables, scale)
     rates = {"arm": ARM_RATE_HZ, "hand": HAND_RATE_HZ}
     recordings = [
         assemble_recording(name, loc, rep, streams, rates, doc["align_to"], {s: f"{name}_{s}" for s in streams})
@@ -330,15 +430,15 @@ def robonaut_dataset(seed: int = 0) -> Dataset:
     return finish_dataset(doc["name"], groups, recordings, preprocess, metadata)
 
 
-def write_robonaut(out_dir: str | os.PathLike, seed: int = 0, overwrite: bool = False) -> Path:
+def write_robonaut(out_dir: str | os.PathLike, seed: int = 0, overwrite: bool = False, scale: Scale = Scale()) -> Path:
     """Write the simulated dataset as a dataset folder (``evoskill simulate``)."""
-    tables = simulate_tables(seed)
+    tables = simulate_tables(seed, scale)
 
     def fill(folder: Path) -> None:
         (folder / "recordings").mkdir()
         for name, _, _, streams in tables:
             for stream, table in streams.items():
                 write_table(folder / f"recordings/{name}_{stream}.csv", table)
-        (folder / "dataset.toml").write_text(tomli_w.dumps(_dataset_toml(seed, tables)), encoding="utf-8")
+        (folder / "dataset.toml").write_text(tomli_w.dumps(_dataset_toml(seed, tables, scale)), encoding="utf-8")
 
     return write_folder(out_dir, fill, overwrite)

@@ -29,6 +29,7 @@ back exactly. Everything is drawn from one ``numpy.random.Generator`` seeded by 
 
 from __future__ import annotations
 
+import json
 import tomllib
 import warnings
 from dataclasses import asdict, dataclass, field, fields
@@ -40,6 +41,7 @@ from scipy.special import ndtr
 from evoskill.data.folder import finish_dataset
 from evoskill.data.model import Dataset, Recording
 from evoskill.data.spec import preprocess_settings
+from evoskill.data.writer import write_dataset
 from evoskill.errors import DatasetError, DatasetWarning
 from evoskill.suggest import check_keys, did_you_mean
 
@@ -413,6 +415,15 @@ def _dataset(spec: TaskSpec, seed: int, groups: dict, recordings: list[Recording
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DatasetWarning)  # constant distractors are meant
         return finish_dataset(spec.name, groups, recordings, preprocess, metadata)
+
+
+def write_task(out_dir: str | Path, spec: TaskSpec, seed: int, overwrite: bool = False) -> Path:
+    """The task as a dataset folder, with ``truth.json`` beside ``dataset.toml``."""
+    dataset, truth = make_task(spec, seed)
+    path = write_dataset(dataset, out_dir, overwrite=overwrite)
+    body = {**truth.to_dict(), "spec": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec).items()}}
+    (path / "truth.json").write_text(json.dumps(body, indent=1) + "\n", encoding="utf-8")
+    return path
 
 
 # -- the suite file -----------------------------------------------------------------------
