@@ -186,24 +186,33 @@ def main(argv=None) -> int:
         parser.error(f"unknown task '{unknown[0]}' (tasks: {', '.join(suite)})")
 
     options = {"population": args.population, "generations": args.generations, "seed": args.seed}
-    by_cost = sorted(names, key=lambda n: -suite[n][0].recordings * suite[n][0].samples)
+    cheapest_first = sorted(names, key=lambda n: suite[n][0].recordings * suite[n][0].samples)
     rows = {}
     with ProcessPoolExecutor(args.workers) as pool:
-        futures = {pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed): n for n in by_cost}
+        futures = [pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed)
+                   for n in cheapest_first]
         for future in as_completed(futures):
             row = future.result()
             rows[row["task"]] = row
             print(f"[{len(rows)}/{len(names)}] {row['task']}: {row['chosen']} exact={row['exactly_informative']} "
                   f"nmi={row['nmi']} oracle={row['oracle_nmi']:.2f} ({row['seconds']:.0f} s)", file=sys.stderr, flush=True)
-    ordered = [rows[n] for n in names]
-    totals = summary(ordered)
-    text = markdown(ordered, totals, options)
+            # Written after every task, so an interrupted run keeps what it finished.
+            text = write_results([rows[n] for n in names if n in rows], options, args, len(names))
     print(text)
+    return 0
+
+
+def write_results(rows: list[dict], options: dict, args, planned: int) -> str:
+    totals = summary(rows)
+    text = markdown(rows, totals, options)
+    if len(rows) < planned:
+        text += f"- partial: {len(rows)} of {planned} tasks finished\n"
     if args.out:
-        Path(args.out).write_text(json.dumps({"options": options, "summary": totals, "tasks": ordered}, indent=1) + "\n")
+        body = {"options": options, "summary": totals, "complete": len(rows) == planned, "tasks": rows}
+        Path(args.out).write_text(json.dumps(body, indent=1) + "\n")
     if args.markdown:
         Path(args.markdown).write_text(text)
-    return 0
+    return text
 
 
 if __name__ == "__main__":

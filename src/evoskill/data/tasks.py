@@ -308,8 +308,9 @@ def _distractor(kind: str, weights: np.ndarray, c: int, recording: int, sign: fl
     if kind == "saturated":
         walk = np.cumsum(rng.normal(size=(n, c)), axis=0) + rng.normal(0, 2, (n, c))
         return np.clip(walk * 10, -task["level"], task["level"])
-    signal = task["signal"]
-    return sign * signal.channels.apply(signal.latent(weights, 1.0, rng), rng)
+    signal = task["signal"]  # flipped around the channels' offsets, like a sensor mounted either way
+    offset = signal.channels.offset
+    return offset + sign * (signal.channels.apply(signal.latent(weights, 1.0, rng), rng) - offset)
 
 
 def _distractor_constants(kind: str, c: int, spec: TaskSpec, rng) -> dict:
