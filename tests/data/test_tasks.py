@@ -13,7 +13,7 @@ from evoskill.data import load_dataset
 from evoskill.data.tasks import (
     DISTRACTOR_KINDS, SHAPES, TaskSpec, Truth, load_suite, make_task, spec_from_dict, state_codes,
 )
-from evoskill.errors import DatasetError
+from evoskill.errors import DatasetError, DatasetWarning
 
 SUITE = Path(__file__).parents[2] / "benchmarks" / "suite.toml"
 SMALL = TaskSpec(name="small", states=4, recordings=4, samples=400, channels=(2, 3))
@@ -189,7 +189,8 @@ def test_simulate_writes_a_suite_task_that_loads(tmp_path, capsys):
     assert main(["simulate", str(out), "--task", "tiny", "--suite", str(suite)]) == 0
     assert "wrote simulated task 'tiny' (seed 11)" in capsys.readouterr().out
     expected, truth = make_task(*load_suite(suite)["tiny"])
-    loaded = load_dataset(out)
+    with pytest.warns(DatasetWarning, match="is constant"):  # the constant distractor
+        loaded = load_dataset(out)
     assert_same_dataset(loaded, expected)
     assert all(np.array_equal(a.labels, b.labels) for a, b in zip(loaded.recordings, expected.recordings))
     written = json.loads((out / "truth.json").read_text())
