@@ -34,9 +34,8 @@ from evoskill.data.tasks import load_suite, make_task
 from evoskill.errors import EvoskillError
 from evoskill.fitness import Settings, segment
 from evoskill.preprocess import Preprocessor
-from evoskill.search.config import GenomeSpace
 from evoskill.search.ga import GeneticAlgorithm
-from evoskill.search.genome import GenomeCodec
+from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
 
 SUITE = Path(__file__).with_name("suite.toml")
@@ -50,7 +49,7 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
     codec = GenomeCodec(GenomeSpace(groups=tuple(dataset.group_names), states=STATES))
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
-    genomes = engine.start(rng)
+    genomes = engine.ask(rng)
     cache = {}
     with Evaluator(dataset, settings, workers=1) as evaluator:
         for generation in range(generations):
