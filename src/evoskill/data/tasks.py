@@ -421,10 +421,12 @@ def _dataset(spec: TaskSpec, seed: int, groups: dict, recordings: list[Recording
 def write_task(out_dir: str | Path, spec: TaskSpec, seed: int, overwrite: bool = False) -> Path:
     """The task as a dataset folder, with ``truth.json`` beside ``dataset.toml``."""
     dataset, truth = make_task(spec, seed)
-    path = write_dataset(dataset, out_dir, overwrite=overwrite)
     body = {**truth.to_dict(), "spec": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(spec).items()}}
-    (path / "truth.json").write_text(json.dumps(body, indent=1) + "\n", encoding="utf-8")
-    return path
+
+    def write_truth(folder: Path) -> None:  # in the new folder before it is moved into place
+        (folder / "truth.json").write_text(json.dumps(body, indent=1) + "\n", encoding="utf-8")
+
+    return write_dataset(dataset, out_dir, overwrite=overwrite, extra=write_truth)
 
 
 # -- the suite file -----------------------------------------------------------------------

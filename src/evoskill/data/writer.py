@@ -60,8 +60,12 @@ def write_folder(out_dir: str | os.PathLike, fill: Callable[[Path], None], overw
     return target
 
 
-def write_dataset(dataset: Dataset, out_dir: str | os.PathLike, *, overwrite: bool = False) -> Path:
-    """Write ``dataset`` as a folder that ``load_dataset`` reads back identically."""
+def write_dataset(dataset: Dataset, out_dir: str | os.PathLike, *, overwrite: bool = False,
+                  extra: Callable[[Path], None] | None = None) -> Path:
+    """Write ``dataset`` as a folder that ``load_dataset`` reads back identically.
+
+    ``extra`` writes further files into the folder before it is moved into place.
+    """
 
     def fill(folder: Path) -> None:
         (folder / "recordings").mkdir()
@@ -84,6 +88,8 @@ def write_dataset(dataset: Dataset, out_dir: str | os.PathLike, *, overwrite: bo
             "recordings": entries,
         }
         (folder / "dataset.toml").write_text(tomli_w.dumps(doc), encoding="utf-8")
+        if extra is not None:
+            extra(folder)
 
     names = [r.name for r in dataset.recordings]
     if len(set(names)) != len(names):
