@@ -18,13 +18,17 @@ from evoskill import qs
 from evoskill.candidate import AUTO, Candidate
 from evoskill.cluster import RCA
 from evoskill.data import Dataset
+from evoskill.feature_cache import cache_for
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine).
+# Symmetry (the reach/withdraw mirror of thesis 4.5) is reported but not weighted: it is a prior
+# of one kind of task, and it scores a chain or a cycle (wiping) as badly as an erratic sequence.
+# Transition sparsity already admits a chain walked both ways, a chain and a cycle alike.
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
-    "symmetry": 1.0,
+    "symmetry": 0.0,
     "determinacy": 1.0,
     "likelihood": 1.0,
     "consistency": 1.0,
@@ -39,7 +43,12 @@ class Settings:
     seed: int = 0
     preprocess: dict = field(default_factory=dict)  # overrides of the dataset's [preprocess]
     rca: dict = field(default_factory=lambda: {"max_clusters": 25, "max_samples": 3000})
-    hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3})  # covariance: the candidate's
+    # Robust fits (the segmentation's HMM; covariance: the candidate's): RCA's prototypes and
+    # k-means++ seeds side by side, the best two after 10 iterations go on, the best final
+    # likelihood is kept. EM stops on a relative gain below 1e-6.
+    hmm: dict = field(default_factory=lambda: {
+        "max_iter": 50, "tol": 1e-3, "rtol": 1e-6, "n_restarts": 8, "screen_iter": 10, "screen_keep": 2,
+    })
     level: float = 0.5  # QS indeterminacy: posterior below level ...
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
@@ -110,10 +119,14 @@ class Degenerate(Exception):
 
 
 def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segmentation:
-    """Preprocess, cluster with RCA, fit the HMM from RCA's prototypes, decode."""
+    """Preprocess, cluster with RCA, fit the HMM, decode.
+
+    The HMM's first start is RCA's prototypes; with ``[hmm] n_restarts`` > 1, k-means++ seeds
+    run beside it, screened after ``screen_iter`` iterations, and the best training
+    likelihood is kept: one start alone often ends in a poor local optimum.
+    """
     seed = candidate_seed(settings.seed, candidate)
-    pipeline = Preprocessor.for_groups(dataset, candidate.groups, **settings.preprocess)
-    features = pipeline.fit_transform(dataset.recordings)
+    features, pipeline = cache_for(dataset, settings.preprocess).features(candidate.groups)
     if not np.any(features.X.std(axis=0) > 0):
         raise Degenerate("the features are constant")
     rca = RCA(
@@ -156,9 +169,9 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
     if reason is not None:
         return _failed(candidate, f"degenerate: {reason}", n_states=n_states, n_clusters=n_clusters)
 
-    def fit_hmm(X, lengths):
+    def fit_hmm(X, lengths):  # one start per fold: the held-out gain ranks, it decodes nothing
         model = _hmm(n_states, candidate, seg.model.random_state, settings)
-        return model.fit(X, lengths, init_means=seg.rca.centers_)
+        return model.set_params(n_restarts=1).fit(X, lengths, init_means=seg.rca.centers_)
 
     metrics = qs.QSMetrics.compute(
         sequences,
@@ -182,7 +195,7 @@ def min_dwell_samples(dataset: Dataset, settings: Settings) -> int:
 def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, settings: Settings) -> dict[str, float]:
     """How well ``states`` explain each reference group (qs.group_gains on its features)."""
     names = list(dict.fromkeys([*(settings.reference_groups or dataset.group_names), *candidate.groups]))
-    features = Preprocessor.for_groups(dataset, names, **settings.preprocess).fit_transform(dataset.recordings)
+    features, _ = cache_for(dataset, settings.preprocess).features(names)
     bounds = np.cumsum([0] + [len(dataset.groups[name]) for name in names])
     return qs.group_gains(states, features.X, {name: slice(a, b) for name, a, b in zip(names, bounds, bounds[1:])})
 

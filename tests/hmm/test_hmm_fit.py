@@ -280,3 +280,20 @@ def test_from_mask_and_named_topologies_describe_their_chains():
     assert make_topology("cyclic", 4).transitions[3, 0]
     assert make_topology("ergodic", 4).min_length == 1
     assert from_mask(np.eye(2, dtype=bool)).start.all()
+
+
+def test_rtol_stops_on_a_relative_gain():
+    rng = np.random.default_rng(0)
+    X = np.concatenate([rng.normal(0, 1, (300, 2)), rng.normal(4, 1, (300, 2))])
+    loose = GaussianHMM(2, tol=None, rtol=1e-2, max_iter=200, random_state=0).fit(X)
+    exact = GaussianHMM(2, tol=None, rtol=None, max_iter=40, random_state=0).fit(X)
+    assert exact.n_iter_ == 40
+    assert loose.n_iter_ < 40
+    gains = np.diff(loose.history_)
+    assert gains[-1] < 1e-2 * abs(loose.history_[-1])
+    assert np.all(gains[:-1] >= 1e-2 * np.abs(loose.history_[1:-1]))
+
+
+def test_rtol_must_be_non_negative():
+    with pytest.raises(ValueError, match=r"rtol must be in \[0.0, inf\], got -1.0"):
+        GaussianHMM(2, rtol=-1.0).fit(np.random.default_rng(0).normal(size=(50, 2)))

@@ -49,7 +49,10 @@ class GaussianHMM(BaseEstimator):
         Maximum number of Baum-Welch iterations.
     tol : float or None
         Stop when the log-likelihood gains less than ``tol`` in an iteration; None runs
-        exactly ``max_iter`` iterations.
+        exactly ``max_iter`` iterations (unless ``rtol`` stops it).
+    rtol : float or None
+        Also stop when the gain is below ``rtol`` times the absolute log-likelihood: a
+        criterion that does not depend on the number of samples and dimensions.
     min_covar : float
         Floor on covariance eigenvalues (variances for diag / spherical).
     n_restarts : int
@@ -101,6 +104,7 @@ class GaussianHMM(BaseEstimator):
         "n_mix": Integer(1),
         "max_iter": Integer(1),
         "tol": Real(low=0.0, optional=True),
+        "rtol": Real(low=0.0, optional=True),
         "min_covar": Real(low=0.0, low_inclusive=False),
         "n_restarts": Integer(1),
         "screen_iter": Integer(1, optional=True),
@@ -109,7 +113,7 @@ class GaussianHMM(BaseEstimator):
     }
 
     def __init__(self, n_states=2, covariance="diag", n_mix=1, topology="ergodic",
-                 max_iter=100, tol=1e-4, min_covar=1e-3, n_restarts=1, screen_iter=5,
+                 max_iter=100, tol=1e-4, rtol=None, min_covar=1e-3, n_restarts=1, screen_iter=5,
                  screen_keep=1, init="k-means++", random_state=None, warm_start=False):
         self.n_states = n_states
         self.covariance = covariance
@@ -117,6 +121,7 @@ class GaussianHMM(BaseEstimator):
         self.topology = topology
         self.max_iter = max_iter
         self.tol = tol
+        self.rtol = rtol
         self.min_covar = min_covar
         self.n_restarts = n_restarts
         self.screen_iter = screen_iter
@@ -176,8 +181,8 @@ class GaussianHMM(BaseEstimator):
             still = np.ones(active.size, dtype=bool)
             for position, (k, loglik) in enumerate(zip(active, stats.loglik.sum(axis=1))):
                 history[k].append(float(loglik))
-                if self.tol is not None and len(history[k]) > 1:
-                    still[position] = history[k][-1] - history[k][-2] >= self.tol
+                if len(history[k]) > 1:
+                    still[position] = self._improving(history[k][-2], history[k][-1])
             active = active[still]
             if iteration == self.screen_iter and active.size > self.screen_keep:
                 latest = np.array([history[k][-1] for k in active])
@@ -185,6 +190,12 @@ class GaussianHMM(BaseEstimator):
             if active.size == 0:
                 break
         return history
+
+    def _improving(self, before, after):
+        gain = after - before
+        if self.tol is not None and gain < self.tol:
+            return False
+        return self.rtol is None or gain >= self.rtol * abs(after)
 
     # ------------------------------------------------------------------ inference
     def score(self, X, lengths=None):
