@@ -13,12 +13,12 @@ LAYERS = [
     {"tomlfile", "atomic"},
     {"data", "preprocess", "cluster", "hmm"},  # the datasets and the engines
     {"qs"},
-    {"candidate", "fitness"},
+    {"candidate", "feature_cache", "fitness"},
     {"search"},
     {"automaton", "report"},
     {"cli"},
 ]
-SAME_LAYER = {("preprocess", "data"), ("fitness", "candidate"), ("report", "automaton")}  # (importer, imported)
+SAME_LAYER = {("preprocess", "data"), ("fitness", "candidate"), ("fitness", "feature_cache"), ("report", "automaton")}  # (importer, imported)
 
 
 def module_name(path: Path) -> str:
