@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import replace
 
 from joblib.externals.loky import ProcessPoolExecutor
@@ -23,6 +25,7 @@ from evoskill.fitness import Candidate, Score, Settings, evaluate
 
 Progress = Callable[[int, int, Score], None]  # (done, total, the score just made)
 CONNECT_TIMEOUT_S = 30  # waiting for a Dask scheduler
+HAND_OVER_TIMEOUT_S = 5  # an interrupted pool: waiting for queued tasks to reach a worker
 
 
 def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -62,6 +65,7 @@ class Evaluator:
         self.dataset, self.settings, self.workers = dataset, settings, workers
         self.backend, self.scheduler = backend, scheduler
         self._client = self._dataset_future = self._pool = None
+        self._running: dict = {}  # the local pool's submitted, unfinished tasks
 
     def __enter__(self) -> Evaluator:
         if self.backend == "dask":
@@ -76,6 +80,8 @@ class Evaluator:
             self._client.close()
             self._client = None
         if self._pool is not None:
+            if exc[0] is not None:
+                self._let_tasks_start()
             self._pool.shutdown(kill_workers=exc[0] is not None)
             self._pool = None
 
@@ -97,12 +103,42 @@ class Evaluator:
         return scores
 
     def _map_local(self, candidates: Sequence[Candidate]):
-        futures = [self._pool.submit(_evaluate_installed, c) for c in candidates]
+        """Scores in the candidates' order, with at most one task per worker (plus one) queued.
+
+        Interrupting a run shuts the pool down with its workers killed. Loky's manager thread
+        then fails with a KeyError for a task still waiting to be handed to a worker, so at most
+        as many tasks are submitted as its call queue takes at once, and ``__exit__`` lets them
+        all be handed over before it shuts down.
+        """
+        queued = iter(enumerate(candidates))
+        running = self._running = {}
+        done, next_index = {}, 0
+
+        def submit_next() -> None:
+            for index, candidate in queued:
+                running[self._pool.submit(_evaluate_installed, candidate)] = index
+                return
+
+        for _ in range(self.workers + 1):
+            submit_next()
         try:
-            for future in futures:
-                yield future.result()
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    done[running.pop(future)] = future.result()
+                while next_index in done:
+                    yield done.pop(next_index)
+                    next_index += 1
+                for _ in finished:
+                    submit_next()
         except BrokenProcessPool as error:
             raise EvoskillError(f"a worker process died (out of memory?): {error}") from error
+
+    def _let_tasks_start(self) -> None:
+        """Wait (briefly) until no submitted task waits to be handed to a worker."""
+        deadline = time.monotonic() + HAND_OVER_TIMEOUT_S
+        while any(not (f.running() or f.done()) for f in self._running) and time.monotonic() < deadline:
+            time.sleep(0.01)
 
     def _connect(self) -> None:
         try:
