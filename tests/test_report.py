@@ -83,8 +83,9 @@ def test_the_report_holds_every_section_with_embedded_figures(nsga2_report, wipi
 
 def test_the_why_section_shows_the_explanation(nsga2_report, wiping_automaton):
     why = nsga2_report.read_text().split("<h2>Why these groups?</h2>")[1].split("<h2>")[0]
-    for metric in wiping_automaton.metrics:
-        assert f"<td>{metric}</td>" in why
+    weights = RunFolder(nsga2_report.parent).spec().settings().weights
+    for metric in wiping_automaton.metrics:  # a metric reported but not weighted (symmetry) costs nothing
+        assert (f"<td>{metric}</td>" in why) == (weights.get(metric, 0) > 0), metric
     for group in ("force", "angvel", "position"):
         assert f"<td>{group}</td>" in why
     # the fake run's neighbours of force+angvel: force alone (one group less) among them
