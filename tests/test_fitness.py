@@ -114,17 +114,9 @@ def test_reference_groups_limit_what_the_selection_is_weighed_against(small_robo
     assert only_shoulder.metrics["selection_coherence"] > everything.metrics["selection_coherence"]
 
 
-def test_symmetry_is_reported_but_not_weighted_by_default(small_robonaut):
-    from evoskill import qs
-
-    score = evaluate(Candidate(INFORMATIVE, 4, "ergodic"), small_robonaut, Settings())
-    without = {m: v for m, v in score.metrics.items() if m != "symmetry"}
-    assert "symmetry" in score.metrics
-    assert score.fitness == pytest.approx(qs.combine(without, {m: 1.0 for m in without}))
-
-
 def test_several_starts_find_a_better_segmentation_than_one(wiping):
     """Robust fits: RCA's prototypes plus screened k-means++ seeds beat RCA's start alone."""
+    robust_hmm = {"n_restarts": 8, "screen_iter": 10, "screen_keep": 2}
     from dataclasses import replace
 
     from evoskill.fitness import segment
@@ -133,7 +125,7 @@ def test_several_starts_find_a_better_segmentation_than_one(wiping):
     single, robust = [], []
     for seed in range(3):
         settings = Settings(seed=seed)
-        one = replace(settings, hmm={**settings.hmm, "n_restarts": 1})
-        single.append(segment(candidate, wiping, one).model.history_[-1])
-        robust.append(segment(candidate, wiping, settings).model.history_[-1])
+        several = replace(settings, hmm={**settings.hmm, **robust_hmm})
+        single.append(segment(candidate, wiping, settings).model.history_[-1])
+        robust.append(segment(candidate, wiping, several).model.history_[-1])
     assert np.mean(robust) > np.mean(single)

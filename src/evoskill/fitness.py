@@ -22,13 +22,12 @@ from evoskill.feature_cache import cache_for
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features, Preprocessor
 
-# Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine).
-# Symmetry (the reach/withdraw mirror of thesis 4.5) is reported but not weighted: it is a prior
-# of one kind of task, and it scores a chain or a cycle (wiping) as badly as an erratic sequence.
-# Transition sparsity already admits a chain walked both ways, a chain and a cycle alike.
+# Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
+# is a prior of mirrored tasks that a chain or a cycle fails, but with weight 0 the Robonaut demo
+# ended on a distractor (docs/scorer.md), so it keeps weight 1 until a metric separates them.
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
-    "symmetry": 0.0,
+    "symmetry": 1.0,
     "determinacy": 1.0,
     "likelihood": 1.0,
     "consistency": 1.0,
@@ -43,12 +42,10 @@ class Settings:
     seed: int = 0
     preprocess: dict = field(default_factory=dict)  # overrides of the dataset's [preprocess]
     rca: dict = field(default_factory=lambda: {"max_clusters": 25, "max_samples": 3000})
-    # Robust fits (the segmentation's HMM; covariance: the candidate's): RCA's prototypes and
-    # k-means++ seeds side by side, the best two after 10 iterations go on, the best final
-    # likelihood is kept. EM stops on a relative gain below 1e-6.
-    hmm: dict = field(default_factory=lambda: {
-        "max_iter": 50, "tol": 1e-3, "rtol": 1e-6, "n_restarts": 8, "screen_iter": 10, "screen_keep": 2,
-    })
+    # The segmentation's HMM (covariance: the candidate's). EM stops on a relative gain below
+    # 1e-6. Robust fits are one search-file section away (docs/scorer.md): [hmm] n_restarts = 8,
+    # screen_iter = 10, screen_keep = 2.
+    hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3, "rtol": 1e-6})
     level: float = 0.5  # QS indeterminacy: posterior below level ...
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
