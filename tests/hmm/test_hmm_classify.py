@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evoskill.hmm import GaussianHMM, calibrate_threshold, classify, per_sample_loglik
+from evoskill.hmm import GaussianHMM, calibrate_threshold, choose, classify, per_sample_loglik
 
 from .conftest import repetitions
 
@@ -66,3 +66,13 @@ def test_threshold_follows_quantile_and_margin(two_tasks):
         calibrate_threshold(models[0], train_X, train_lengths, quantile=1.5)
     with pytest.raises(ValueError, match="one threshold per model"):
         classify(models, train_X, train_lengths, thresholds=[0.0])
+
+
+def test_the_model_cleared_by_the_larger_margin_wins_over_the_more_likely_one():
+    scores = np.array([[-1.0, -3.0], [-1.0, -1.5], [-9.0, -9.0]])
+    thresholds = np.array([-0.5, -4.0])
+    # row 0: only model 1 reaches its threshold; row 1: model 0 fails, model 1 clears it by 2.5;
+    # row 2: neither accepts
+    np.testing.assert_array_equal(choose(scores, thresholds), [1, 1, -1])
+    assert choose(np.array([[-1.0, -2.0]]), np.array([-3.0, -2.5]))[0] == 0  # margins 2.0 and 0.5
+    assert choose(np.array([[-1.0, -2.0]]), np.array([-1.5, -4.0]))[0] == 1  # 0.5 and 2.0

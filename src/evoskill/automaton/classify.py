@@ -1,12 +1,9 @@
 """Which automaton explains each recording (thesis 3.1.7 (1), Table 4.5), with rejection.
 
 Every automaton scores each recording by its per-sample log-likelihood (log-likelihood / length)
-under its own preprocessing. A recording is accepted by an automaton when that score reaches the
-automaton's calibrated threshold (``classification.threshold``). Among the automata that accept
-it, the recording goes to the one it exceeds the threshold by the most: automata over different
-sensor groups have feature spaces of different dimension, whose raw log-likelihoods are not
-comparable, while the threshold puts each on the scale of its own training recordings. With no
-automaton accepting it, the recording is rejected.
+under its own preprocessing, against its calibrated threshold (``classification.threshold``);
+the decision rule is :func:`evoskill.hmm.choose`: the automaton whose threshold the recording
+exceeds by the most, or "rejected".
 """
 
 from __future__ import annotations
@@ -18,7 +15,7 @@ import pandas as pd
 
 from evoskill.data import Dataset, Recording
 from evoskill.errors import AutomatonError
-from evoskill.hmm import per_sample_loglik
+from evoskill.hmm import choose, per_sample_loglik
 
 from .decode import features_of
 
@@ -36,9 +33,7 @@ def classify(automata: Sequence, names: Sequence[str], data: Dataset | Sequence[
         keys = features.keys
         scores.append(per_sample_loglik(automaton.model, features.X, features.lengths))
     scores = np.column_stack(scores)
-    above = scores - np.array([a.classification["threshold"] for a in automata])
-    accepted = above >= 0
-    best = np.where(accepted, above, -np.inf).argmax(axis=1)
-    chosen = np.where(accepted.any(axis=1), np.asarray(names, dtype=object)[best], REJECTED)
+    best = choose(scores, [a.classification["threshold"] for a in automata])
+    chosen = np.where(best >= 0, np.asarray(names, dtype=object)[best], REJECTED)
     table = pd.DataFrame({"recording": keys, "explained_by": chosen})
     return pd.concat([table, pd.DataFrame(scores, columns=list(names))], axis=1)

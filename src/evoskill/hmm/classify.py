@@ -1,9 +1,12 @@
 """Classification of sequences by competing HMMs, with rejection (thesis 3.1.7 (1), Table 4.5).
 
-A sequence goes to the model under which it is most likely, provided the model explains it
-about as well as it explains its own training sequences; otherwise it is rejected (-1).
-Likelihoods are compared per sample (log-likelihood / length) so that sequences of different
-lengths, and sub-sequences, are judged alike.
+A sequence is accepted by a model that explains it about as well as it explains its own
+training sequences (its per-sample log-likelihood reaches the model's threshold). Among the
+models that accept it, the sequence goes to the one whose threshold it exceeds by the most;
+with no model accepting it, it is rejected (-1). Likelihoods are compared per sample
+(log-likelihood / length) so that sequences of different lengths, and sub-sequences, are
+judged alike; the margin over each model's own threshold also compares models over feature
+spaces of different dimension, whose raw log-likelihoods are not comparable.
 
 Calibration: ``threshold = quantile(per-sample log-likelihoods of the training sequences)
 - margin``.  With the defaults (minimum, 1 nat) a sequence is accepted when the model
@@ -52,26 +55,31 @@ def calibrate_threshold(model, X, lengths=None, *, quantile=0.0, margin=1.0):
 
 
 def classify(models, X, lengths=None, thresholds=None) -> Classification:
-    """Most likely model for each sequence among those whose threshold it passes.
+    """The model each sequence exceeds the threshold of by the most, or -1 (see the module).
 
     Parameters
     ----------
     models : sequence of fitted models with ``score_sequences``
     X, lengths : sequences to classify
-    thresholds : None (no rejection) or one per-sample log-likelihood threshold per model,
-        e.g. from :func:`calibrate_threshold`
+    thresholds : None (no rejection: the most likely model) or one per-sample log-likelihood
+        threshold per model, e.g. from :func:`calibrate_threshold`
     """
     models = list(models)
     if not models:
         raise ValueError("classify needs at least one model")
     scores = np.column_stack([per_sample_loglik(model, X, lengths) for model in models])
-    eligible = np.ones_like(scores, dtype=bool)
-    if thresholds is not None:
-        thresholds = np.asarray(thresholds, dtype=float)
-        if thresholds.shape != (len(models),):
-            raise ValueError(f"need one threshold per model ({len(models)}), got shape "
-                             f"{thresholds.shape}")
-        eligible = scores >= thresholds
-    masked = np.where(eligible, scores, -np.inf)
-    labels = np.where(eligible.any(axis=1), masked.argmax(axis=1), -1)
-    return Classification(labels, scores)
+    if thresholds is None:
+        return Classification(scores.argmax(axis=1), scores)
+    thresholds = np.asarray(thresholds, dtype=float)
+    if thresholds.shape != (len(models),):
+        raise ValueError(f"need one threshold per model ({len(models)}), got shape "
+                         f"{thresholds.shape}")
+    return Classification(choose(scores, thresholds), scores)
+
+
+def choose(scores, thresholds) -> np.ndarray:
+    """Per row of ``scores`` (sequences x models): the model whose threshold the score exceeds
+    by the most among those it reaches, or -1 when it reaches none."""
+    above = np.asarray(scores) - np.asarray(thresholds)
+    accepted = above >= 0
+    return np.where(accepted.any(axis=1), np.where(accepted, above, -np.inf).argmax(axis=1), -1)
