@@ -17,8 +17,9 @@ from typing import ClassVar
 import numpy as np
 
 from evoskill.data.model import Dataset, Recording
+from evoskill.data.spec import PREPROCESS_CONSTRAINTS
 from evoskill.errors import PreprocessError
-from evoskill.validation import Boolean, Integer, reported_as, validate_parameters
+from evoskill.validation import reported_as, validate_parameters
 from evoskill.suggest import check_keys
 
 FORMAT_VERSION = 1
@@ -45,12 +46,7 @@ class Preprocessor:
     """Unit vectors per group, moving-average smoothing, optional resampling and averaging of
     repetitions, z-scoring; fitted on training recordings, replayed on new ones."""
 
-    parameter_constraints: ClassVar[dict] = {
-        "smoothing_window": Integer(1),
-        "resample_length": Integer(2, optional=True),
-        "average_repetitions": Boolean(),
-        "zscore": Boolean(),
-    }
+    parameter_constraints: ClassVar[dict] = PREPROCESS_CONSTRAINTS
 
     columns: tuple[str, ...]
     unit_vector: dict[str, tuple[str, ...]] = field(default_factory=dict)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from evoskill.errors import DatasetError
+from evoskill.validation import Boolean, Integer, reported_as, validate_parameters
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
 
@@ -58,6 +59,14 @@ PREPROCESS_KEYS = (
 RECORDING_KEYS = ("file", "files", "location", "repetition", "rate_hz")
 STREAM_KEYS = ("rate_hz",)
 NAN_POLICIES = ("error", "interpolate")
+
+# The [preprocess] settings besides unit_vector: the dataset folder and Preprocessor check them.
+PREPROCESS_CONSTRAINTS = {
+    "smoothing_window": Integer(1),
+    "resample_length": Integer(2, optional=True),
+    "average_repetitions": Boolean(),
+    "zscore": Boolean(),
+}
 
 
 @dataclass(frozen=True)
@@ -217,28 +226,15 @@ def preprocess_settings(table, groups: dict, where: str) -> dict:
                 f"{where}: [preprocess] unit_vector names group '{group}', which is not in "
                 f"[groups]{did_you_mean(str(group), groups)}"
             )
-    window = table.get("smoothing_window", 5)
-    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
-        raise DatasetError(
-            f"{where}: [preprocess] smoothing_window must be a positive integer, got {window!r}"
-        )
-    length = table.get("resample_length")
-    if length is not None and (isinstance(length, bool) or not isinstance(length, int) or length < 2):
-        raise DatasetError(
-            f"{where}: [preprocess] resample_length must be an integer >= 2, got {length!r}"
-        )
-    flags = {}
-    for key, default in (("average_repetitions", False), ("zscore", True)):
-        value = table.get(key, default)
-        if not isinstance(value, bool):
-            raise DatasetError(f"{where}: [preprocess] {key} must be true or false, got {value!r}")
-        flags[key] = value
-    return {
-        "unit_vector": list(unit_vector),
-        "smoothing_window": window,
-        "resample_length": length,
-        **flags,
+    settings = {
+        "smoothing_window": table.get("smoothing_window", 5),
+        "resample_length": table.get("resample_length"),
+        "average_repetitions": table.get("average_repetitions", False),
+        "zscore": table.get("zscore", True),
     }
+    with reported_as(DatasetError, f"{where}: [preprocess]"):
+        validate_parameters(PREPROCESS_CONSTRAINTS, settings)
+    return {"unit_vector": list(unit_vector), **settings}
 
 
 def _recordings(entries, root: Path, default_rate, stream_rates, where: str):
