@@ -45,7 +45,8 @@ def wait_for_checkpoints(process: subprocess.Popen, run: Path, count: int) -> bo
 
 @pytest.fixture(scope="module")
 def search(tmp_path_factory) -> Path:
-    return write_search(tmp_path_factory.mktemp("kill"), generations=6)
+    # Long enough that a run cut after one or two checkpoints cannot finish before the next kill.
+    return write_search(tmp_path_factory.mktemp("kill"), generations=14)
 
 
 @pytest.fixture(scope="module")
