@@ -205,13 +205,15 @@ def run_summary(folder) -> dict:
         state = "finished" if body["finished"] else "interrupted"
     log = body["log"]
     best = folder.best_score() if body["best"] else None
+    table = folder.evaluations()
     return {
         "run": str(folder.path), "name": spec.name, "algorithm": spec.search.algorithm, "seed": spec.seed,
         "state": state, "finished": body["finished"], "warning": note,
         "generations": body["generation"], "generations_planned": spec.search.generations,
         "elapsed_s": body["elapsed"],
         "evaluations": sum(row["evaluations"] for row in log),
-        "failed": int((folder.evaluations()["failure"] != "").sum()),
+        "failed": int((table["failure"] != "").sum()),
+        "pruned": int((table["fidelity"] == "pruned").sum()) if "fidelity" in table else 0,
         "cache_hits": sum(row["cache_hits"] for row in log),
         "best": None if best is None else score_document(best),
         "last_generation": {k: log[-1][k] for k in ("mean_fitness", "diversity")} if log else None,
@@ -234,7 +236,8 @@ def _status(args: argparse.Namespace) -> int:
     }[summary["state"]]
     print(f"{summary['name']} ({summary['algorithm']}, seed {summary['seed']}) in {folder.path}: {state}")
     print(f"  generations  {summary['generations']}/{summary['generations_planned']}, {summary['elapsed_s']:.1f} s")
-    print(f"  evaluations  {summary['evaluations']} ({summary['failed']} failed), cache hits {summary['cache_hits']}")
+    pruned = f", {summary['pruned']} pruned" if summary["pruned"] else ""
+    print(f"  evaluations  {summary['evaluations']} ({summary['failed']} failed{pruned}), cache hits {summary['cache_hits']}")
     best = summary["best"]
     if best:
         print(f"  best         {best['fitness']:.4f}  {best['key']}  ({best['fitted_states']} fitted states)")

@@ -223,6 +223,8 @@ def _davies_bouldin(automaton: Automaton, X: np.ndarray) -> str:
 
 def _top_candidates(evaluations: pd.DataFrame) -> str:
     scored = evaluations[evaluations["failure"] == ""] if "failure" in evaluations else evaluations
+    if "fidelity" in scored:  # a pruned candidate has no full score to rank
+        scored = scored[scored["fidelity"] != "pruned"]
     if scored.empty:
         return _note("no candidate has been scored yet")
     top = scored.sort_values("fitness", ascending=False, kind="stable").drop_duplicates("key").head(TOP_CANDIDATES)

@@ -16,6 +16,9 @@ Every section is optional except ``dataset``::
     generations = 20
     time_limit = 600                      # seconds; leave out (or "none") for no limit
     stagnation = 8                        # generations without improvement; leave out for none
+    prune = false                         # score new candidates cheaply first (evoskill.search.fidelity)
+    keep_fraction = 0.25                  # share of each batch, best by cheap fitness, scored fully
+    cheap_max_iter = 10                   # Baum-Welch iterations of the cheap evaluation
 
     [genome]                              # the candidate space
     groups = ["SF", "SM", "T"]            # groups the mask may select; default: all of the dataset's
@@ -63,6 +66,7 @@ from evoskill.fitness import DEFAULT_WEIGHTS, Settings
 from evoskill.hmm import COVARIANCE_TYPES, TOPOLOGY_NAMES, GaussianHMM
 from evoskill.preprocess import Preprocessor
 from evoskill.search.algorithms import ALGORITHMS as ENGINES
+from evoskill.search.fidelity import cheap_settings
 from evoskill.search.genome import GenomeSpace
 from evoskill.suggest import check_keys, did_you_mean
 from evoskill.tomlfile import read_toml
@@ -74,7 +78,9 @@ TOP_KEYS = (
     "name", "description", "dataset", "seed", "workers", "backend", "scheduler",
     "search", "genome", "scorer", "hmm", "rca", "preprocess", "landscape",
 )
-SEARCH_KEYS = ("algorithm", "population", "generations", "time_limit", "stagnation")
+SEARCH_KEYS = (
+    "algorithm", "population", "generations", "time_limit", "stagnation", "prune", "keep_fraction", "cheap_max_iter",
+)
 GENOME_KEYS = ("groups", "states", "auto_states", "topologies", "drop_thresholds", "drop_modes", "covariances")
 SCORER_KEYS = ("weights", "level", "margin", "min_dwell_s", "max_states", "folds")
 LANDSCAPE_KEYS = ("sample", "states")
@@ -96,6 +102,9 @@ class SearchOptions:
     generations: int = 20
     time_limit: float | None = None  # seconds
     stagnation: int | None = None  # generations without improvement
+    prune: bool = False  # multi-fidelity evaluation (evoskill.search.fidelity)
+    keep_fraction: float = 0.25  # of each batch of new candidates, by cheap fitness, evaluated fully
+    cheap_max_iter: int = 10  # Baum-Welch iterations of the cheap evaluation
 
 
 @dataclass(frozen=True)
@@ -138,6 +147,12 @@ class SearchSpec:
             reference_groups=self.genome.groups,
             **self.scorer,
         )
+
+    def cheap_settings(self) -> Settings | None:
+        """The settings of the cheap evaluation, or None if the search does not prune."""
+        if not self.search.prune:
+            return None
+        return cheap_settings(self.settings(), self.search.cheap_max_iter)
 
     @property
     def multi_objective(self) -> bool:
@@ -185,6 +200,7 @@ def parse_search(path: str | os.PathLike) -> SearchSpec:
     scorer, weights = _scorer(_section(doc, "scorer", where), where)
     max_states = scorer.get("max_states", Settings().max_states)
     genome = _genome(_section(doc, "genome", where), max_states, where)
+    hmm = _engine_keywords(_section(doc, "hmm", where), GaussianHMM, "hmm", where)
     return SearchSpec(
         path=path,
         name=_string(doc.get("name", path.stem), "name", where),
@@ -193,12 +209,12 @@ def parse_search(path: str | os.PathLike) -> SearchSpec:
         seed=_integer(doc.get("seed", 0), "seed", where, low=0),
         workers=_integer(doc.get("workers", 2), "workers", where, low=1),
         **_backend(doc, where),
-        search=_search(_section(doc, "search", where), where),
+        search=_search(_section(doc, "search", where), {**Settings().hmm, **hmm}["max_iter"], where),
         genome=genome,
         landscape=_landscape(_section(doc, "landscape", where), max_states, where),
         scorer=scorer,
         weights=weights,
-        hmm=_engine_keywords(_section(doc, "hmm", where), GaussianHMM, "hmm", where),
+        hmm=hmm,
         rca=_engine_keywords(_section(doc, "rca", where), RCA, "rca", where),
         preprocess=_preprocess(_section(doc, "preprocess", where), where),
     )
@@ -266,15 +282,35 @@ def _backend(table: dict, where: str, flags: bool = False) -> dict:
     return {"backend": backend, "scheduler": scheduler}
 
 
-def _search(table: dict, where: str) -> SearchOptions:
+def _search(table: dict, max_iter: int, where: str) -> SearchOptions:
+    """[search]; ``max_iter``: the full evaluation's Baum-Welch iterations, which the cheap one must undercut."""
     check_keys(table, SEARCH_KEYS, f"{where}: [search]", SearchFileError)
     defaults = SearchOptions()
+    prune = table.get("prune", defaults.prune)
+    if not isinstance(prune, bool):
+        raise SearchFileError(f"{where}: [search] prune must be true or false, got {prune!r}")
+    keep_fraction = _number(table.get("keep_fraction", defaults.keep_fraction), "[search] keep_fraction", where)
+    if not 0 < keep_fraction < 1:
+        raise SearchFileError(
+            f"{where}: [search] keep_fraction must lie in (0, 1) (the share of each generation's new "
+            f"candidates evaluated fully), got {keep_fraction!r}"
+        )
+    cheap_max_iter = _integer(table.get("cheap_max_iter", defaults.cheap_max_iter), "[search] cheap_max_iter",
+                              where, low=1)
+    if cheap_max_iter >= max_iter:
+        raise SearchFileError(
+            f"{where}: [search] cheap_max_iter {cheap_max_iter} must be smaller than the full evaluation's "
+            f"[hmm] max_iter {max_iter}, or the cheap evaluation costs as much as the full one"
+        )
     return SearchOptions(
         algorithm=_choice(table.get("algorithm", defaults.algorithm), "[search] algorithm", ALGORITHMS, where),
         population=_integer(table.get("population", defaults.population), "[search] population", where, low=2),
         generations=_integer(table.get("generations", defaults.generations), "[search] generations", where, low=1),
         time_limit=_optional(table, "time_limit", lambda v, k: _positive(v, k, where)),
         stagnation=_optional(table, "stagnation", lambda v, k: _integer(v, k, where, low=1)),
+        prune=prune,
+        keep_fraction=float(keep_fraction),
+        cheap_max_iter=cheap_max_iter,
     )
 
 

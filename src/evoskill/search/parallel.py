@@ -1,8 +1,9 @@
 """Parallel evaluation of candidates: local loky processes or a Dask distributed cluster.
 
 Each worker process evaluates with one BLAS thread: the workers already fill the cores. The
-dataset and settings reach each worker once, when it starts (a loky initializer, or a Dask
-broadcast); a task carries only its candidate. ``evaluate`` is pure, so the scores do not
+dataset and settings (the full ones, and the cheap ones of a pruning search) reach each worker
+once, when it starts (a loky initializer, or a Dask broadcast); a task carries only its
+candidate and which of the settings to use. ``evaluate`` is pure, so the scores do not
 depend on the backend or the number of workers; they come back in the candidates' order.
 """
 
@@ -40,10 +41,10 @@ def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings)
     return score
 
 
-_installed: tuple[Dataset, Settings] | None = None  # a local worker's dataset and settings
+_installed: tuple[Dataset, dict[bool, Settings]] | None = None  # a local worker's dataset and settings by cheapness
 
 
-def _install(dataset: Dataset, settings: Settings) -> None:
+def _install(dataset: Dataset, settings: dict[bool, Settings]) -> None:
     """A local worker's initializer. Ctrl-C reaches the whole process group: the main process
     decides what it means (it stops the workers), so a worker ignores it."""
     global _installed
@@ -51,18 +52,23 @@ def _install(dataset: Dataset, settings: Settings) -> None:
     _installed = dataset, settings
 
 
-def _evaluate_installed(candidate: Candidate) -> Score:
-    return evaluate_guarded(candidate, *_installed)
+def _evaluate_installed(candidate: Candidate, cheap: bool) -> Score:
+    dataset, settings = _installed
+    return evaluate_guarded(candidate, dataset, settings[cheap])
 
 
 class Evaluator:
-    """Evaluates batches of candidates on one dataset; open it once per run (``with``)."""
+    """Evaluates batches of candidates on one dataset; open it once per run (``with``).
+
+    ``cheap`` are the settings of the cheap evaluation (evoskill.search.fidelity), if the run prunes.
+    """
 
     def __init__(self, dataset: Dataset, settings: Settings, workers: int = 2,
-                 backend: str = "loky", scheduler: str | None = None):
+                 backend: str = "loky", scheduler: str | None = None, cheap: Settings | None = None):
         if backend not in ("loky", "dask"):
             raise EvoskillError(f"unknown backend {backend!r} (expected loky or dask)")
-        self.dataset, self.settings, self.workers = dataset, settings, workers
+        self.dataset, self.workers = dataset, workers
+        self.settings = {False: settings} if cheap is None else {False: settings, True: cheap}
         self.backend, self.scheduler = backend, scheduler
         self._client = self._dataset_future = self._pool = None
         self._running: dict = {}  # the local pool's submitted, unfinished tasks
@@ -85,16 +91,18 @@ class Evaluator:
             self._pool.shutdown(kill_workers=exc[0] is not None)
             self._pool = None
 
-    def map(self, candidates: Sequence[Candidate], progress: Progress | None = None) -> list[Score]:
-        """Scores of ``candidates`` in their order; ``progress(done, total, score)`` after each one."""
+    def map(self, candidates: Sequence[Candidate], progress: Progress | None = None,
+            cheap: bool = False) -> list[Score]:
+        """Scores of ``candidates`` in their order (``cheap``: with the cheap settings);
+        ``progress(done, total, score)`` after each one."""
         if not candidates:
             return []
         if self.backend == "dask":
-            return self._map_dask(candidates, progress)
+            return self._map_dask(candidates, progress, cheap)
         if self._pool is None:
-            results = (evaluate_guarded(c, self.dataset, self.settings) for c in candidates)
+            results = (evaluate_guarded(c, self.dataset, self.settings[cheap]) for c in candidates)
         else:
-            results = self._map_local(candidates)
+            results = self._map_local(candidates, cheap)
         scores = []
         for score in results:
             scores.append(score)
@@ -102,7 +110,7 @@ class Evaluator:
                 progress(len(scores), len(candidates), score)
         return scores
 
-    def _map_local(self, candidates: Sequence[Candidate]):
+    def _map_local(self, candidates: Sequence[Candidate], cheap: bool):
         """Scores in the candidates' order, with at most one task per worker (plus one) queued.
 
         Interrupting a run shuts the pool down with its workers killed. Loky's manager thread
@@ -116,7 +124,7 @@ class Evaluator:
 
         def submit_next() -> None:
             for index, candidate in queued:
-                running[self._pool.submit(_evaluate_installed, candidate)] = index
+                running[self._pool.submit(_evaluate_installed, candidate, cheap)] = index
                 return
 
         for _ in range(self.workers + 1):
@@ -151,11 +159,11 @@ class Evaluator:
             raise EvoskillError(f"cannot reach the Dask scheduler at {self.scheduler}: {error}") from error
         self._dataset_future = self._client.scatter(self.dataset, broadcast=True)
 
-    def _map_dask(self, candidates: Sequence[Candidate], progress: Progress | None) -> list[Score]:
+    def _map_dask(self, candidates: Sequence[Candidate], progress: Progress | None, cheap: bool) -> list[Score]:
         from distributed import as_completed
 
         futures = self._client.map(
-            evaluate_guarded, candidates, dataset=self._dataset_future, settings=self.settings, pure=False
+            evaluate_guarded, candidates, dataset=self._dataset_future, settings=self.settings[cheap], pure=False
         )
         for done, future in enumerate(as_completed(futures), start=1):
             if progress is not None:

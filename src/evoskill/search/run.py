@@ -4,7 +4,9 @@ A checkpoint holds everything the rest of the run depends on: the population to 
 next, the engine's memory, the state of its random generator, the generation log, the best
 candidate and how much of evaluations.csv belongs to it. Evaluations are pure and cached by
 candidate key (the cache is rebuilt from evaluations.csv on resume), so a run resumed from
-any checkpoint, with any number of workers, ends exactly as an uninterrupted run would.
+any checkpoint, with any number of workers, ends exactly as an uninterrupted run would. A
+pruning search (evoskill.search.fidelity) scores each generation's new candidates cheaply
+first and decides which to score fully from them and the cache alone.
 """
 
 from __future__ import annotations
@@ -16,11 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from evoskill import __version__
+from evoskill.candidate import Candidate
 from evoskill.data import Dataset
 from evoskill.fitness import Score
 from evoskill.search.algorithms import ALGORITHMS
 from evoskill.search.config import SearchSpec
 from evoskill.search.engine import Engine
+from evoskill.search.fidelity import Evaluation, promoted, pruned
 from evoskill.search.genome import GenomeCodec
 from evoskill.search.nsga2 import pareto_front
 from evoskill.search.parallel import Evaluator
@@ -81,7 +85,7 @@ class Search:
         self.codec = GenomeCodec(self.spec.genome)
         self.engine = make_engine(self.spec, self.codec)
         self.rng = np.random.default_rng()
-        self.cache: dict[str, tuple[int, Score]] = {}
+        self.cache: dict[str, tuple[int, Evaluation]] = {}
         self.state: RunState | None = None
 
     def run(self, workers: int, backend: str, scheduler: str | None) -> RunState:
@@ -89,7 +93,8 @@ class Search:
         with self.folder.lock(), StopSignals() as signals:
             self._load()
             self._apply_limits(signals)
-            with Evaluator(self.dataset, self.spec.settings(), workers, backend, scheduler) as evaluator:
+            with Evaluator(self.dataset, self.spec.settings(), workers, backend, scheduler,
+                           cheap=self.spec.cheap_settings()) as evaluator:
                 while self.state.finished is None:
                     self._generation(evaluator, signals)
         return self.state
@@ -104,7 +109,7 @@ class Search:
             self.engine.restore(self.state.engine)
         self.rng.bit_generator.state = self.state.rng
         self.folder.truncate_evaluations(self.state.evaluations)
-        self.cache = {s.candidate.key(): (g, s) for g, s in self.folder.read_scores(self.state.evaluations)}
+        self.cache = {e.score.candidate.key(): (g, e) for g, e in self.folder.read_evaluations(self.state.evaluations)}
 
     def _apply_limits(self, signals: StopSignals) -> None:
         """Limits changed since the checkpoint: reopen a finished run, or finish one now.
@@ -128,13 +133,13 @@ class Search:
         candidates = [self.codec.decode(g) for g in genomes]
         new = list({c.key(): c for c in candidates if c.key() not in self.cache}.values())
         self.console.generation_started(state, options, len(new))
-        fresh = evaluator.map(new, self.console.evaluated)
-        for score in fresh:
-            self.cache[score.candidate.key()] = (state.generation, score)
-        scores = [self.cache[c.key()][1] for c in candidates]
+        fresh = self._evaluate(evaluator, new)
+        for evaluation in fresh:
+            self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
+        scores = [self.cache[c.key()][1].score for c in candidates]
         self.engine.tell(genomes, scores)
 
-        improved = self._update_best(fresh)
+        improved = self._update_best([e.score for e in fresh if e.full])
         state.stagnant = 0 if improved else state.stagnant + 1
         seconds = time.perf_counter() - start
         state.elapsed += seconds
@@ -154,16 +159,37 @@ class Search:
         self._save(signals, row["generation"], fresh)
         self.console.generation_finished(row, options.generations)
 
-    def _save(self, signals: StopSignals, generation: int, fresh: list[Score]) -> None:
+    def _evaluate(self, evaluator: Evaluator, new: list[Candidate]) -> list[Evaluation]:
+        """The evaluations of the new candidates: all full, or cheap first and full for the promoted."""
+        options = self.spec.search
+        if not options.prune:
+            return [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
+        # The progress counts a candidate once its last evaluation is made (as the log does): the
+        # pruned ones after the cheap pass, the promoted ones as their full scores come in. A
+        # cheap score is never shown as the best so far.
+        cheap = evaluator.map(new, cheap=True)
+        best = self.state.best
+        bar = None if best is None else self.cache[best["key"]][1].cheap_fitness
+        promote = promoted(cheap, options.keep_fraction, bar)
+        settled = promote.count(False)
+        self.console.evaluated(settled, len(new))
+
+        def progress(done: int, total: int, score: Score) -> None:
+            self.console.evaluated(settled + done, len(new), score)
+
+        full = iter(evaluator.map([s.candidate for s, p in zip(cheap, promote) if p], progress))
+        return [Evaluation(next(full), cheap_fitness=s.fitness) if p else pruned(s) for s, p in zip(cheap, promote)]
+
+    def _save(self, signals: StopSignals, generation: int, fresh: list[Evaluation]) -> None:
         """Append ``fresh`` to evaluations.csv, rewrite the logs, then the checkpoint: never cut short."""
         state = self.state
         with signals.deferred():
             state.evaluations = self.folder.append_evaluations(generation, fresh)
             self.folder.write_generations(state.log)
             if self.spec.multi_objective:
-                front = pareto_front([s for _, s in self.cache.values()], self.spec.objectives())
-                generation_of = {s.candidate.key(): g for g, s in self.cache.values()}
-                self.folder.write_pareto([(generation_of[s.candidate.key()], s) for s in front])
+                full = {e.score.candidate.key(): (g, e) for g, e in self.cache.values() if e.full}
+                front = pareto_front([e.score for _, e in full.values()], self.spec.objectives())
+                self.folder.write_pareto([full[s.candidate.key()] for s in front])
             self.folder.checkpoints.save(asdict(state))
 
     def _update_best(self, fresh: list[Score]) -> bool:

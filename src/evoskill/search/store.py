@@ -37,13 +37,15 @@ from evoskill.candidate import Candidate, from_row
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search.checkpoint import Checkpoints
 from evoskill.search.config import SearchSpec, parse_search, with_overrides
+from evoskill.search.fidelity import FULL, PRUNED, Evaluation
 from evoskill.search.landscape import CANDIDATE_COLUMNS, RESULT_COLUMNS, table_rows
 
 RUN_FORMAT = "evoskill-run"
 RUN_VERSION = 1
 RUN_KEYS = {"name": str, "dataset": str, "groups": list, "overrides": dict, "search_sha256": str}
 METRICS = tuple(DEFAULT_WEIGHTS)
-EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMNS)
+FIDELITY_COLUMNS = ("fidelity", "cheap_fitness")  # full | pruned; the cheap evaluation's fitness, if any
+EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMNS, *FIDELITY_COLUMNS)
 GENERATION_COLUMNS = (
     "generation", "evaluations", "cache_hits", "best_fitness", "mean_fitness", "diversity", "seconds", "best_key",
 )
@@ -197,19 +199,19 @@ class RunFolder:
         body, _ = self.checkpoint()
         if body["best"] is None:
             return None
-        for generation, score in self.read_scores(body["evaluations"]):
-            if score.candidate.key() == body["best"]["key"]:
-                return score
+        for generation, evaluation in self.read_evaluations(body["evaluations"]):
+            if evaluation.full and evaluation.score.candidate.key() == body["best"]["key"]:
+                return evaluation.score
         raise RunFolderError(f"{self.evaluations_file} lacks the best candidate {body['best']['key']}")
 
     def best(self) -> Candidate | None:
         score = self.best_score()
         return None if score is None else score.candidate
 
-    def read_scores(self, extent: dict) -> list[tuple[int, Score]]:
-        """(generation, Score) of the part of evaluations.csv a checkpoint recorded (``extent``)."""
+    def read_evaluations(self, extent: dict) -> list[tuple[int, Evaluation]]:
+        """(generation, Evaluation) of the part of evaluations.csv a checkpoint recorded (``extent``)."""
         text = self._checked(extent)
-        return [(int(row["generation"]), score_from_row(row)) for row in csv.DictReader(io.StringIO(text))]
+        return [(int(row["generation"]), evaluation_from_row(row)) for row in csv.DictReader(io.StringIO(text))]
 
     def check(self) -> None:
         """Everything a resume reads: run.json, the search file, a checkpoint and evaluations.csv."""
@@ -250,16 +252,16 @@ class RunFolder:
             return False
 
     # -- writing --------------------------------------------------------------------------
-    def append_evaluations(self, generation: int, scores: list[Score]) -> dict:
+    def append_evaluations(self, generation: int, evaluations: list[Evaluation]) -> dict:
         """Append one generation's evaluations (fsynced); the file's extent for the checkpoint.
 
-        The rows follow the file's own header: a run folder started before a gene existed has
-        no column for it (its search file cannot vary that gene, so it is at its default).
+        The rows follow the file's own header: a run folder started before a gene (or the
+        fidelity columns) existed has no column for it (its search file cannot vary that gene,
+        nor prune, so every row is at the default).
         """
-        header, rows = table_rows(scores, METRICS)
         with open(self.evaluations_file, encoding="utf-8") as file:
             columns = next(csv.reader(file))
-        cells = [dict(zip(["generation", *header], [str(generation), *row])) for row in rows]
+        cells = _cells([(generation, e) for e in evaluations])
         with open(self.evaluations_file, "ab") as file:
             file.write(_csv_text([row[c] for c in columns] for row in cells).encode("utf-8"))
             file.flush()
@@ -277,9 +279,32 @@ class RunFolder:
     def write_generations(self, log: list[dict]) -> None:
         write_atomic(self.generations_file, _csv_text([GENERATION_COLUMNS, *([row[c] for c in GENERATION_COLUMNS] for row in log)]))
 
-    def write_pareto(self, front: list[tuple[int, Score]]) -> None:
-        _, rows = table_rows([s for _, s in front], METRICS)
-        write_atomic(self.pareto_file, _csv_text([EVALUATION_COLUMNS, *([str(g), *r] for (g, _), r in zip(front, rows))]))
+    def write_pareto(self, front: list[tuple[int, Evaluation]]) -> None:
+        rows = ([row[c] for c in EVALUATION_COLUMNS] for row in _cells(front))
+        write_atomic(self.pareto_file, _csv_text([EVALUATION_COLUMNS, *rows]))
+
+
+def _cells(evaluations: list[tuple[int, Evaluation]]) -> list[dict[str, str]]:
+    """The cells of evaluations.csv rows by column; a pruned row's fitness is empty."""
+    header, rows = table_rows([e.score for _, e in evaluations], METRICS)
+    cells = []
+    for (generation, evaluation), row in zip(evaluations, rows):
+        cell = dict(zip(["generation", *header], [str(generation), *row]))
+        cell["fidelity"] = evaluation.fidelity
+        cell["cheap_fitness"] = "" if evaluation.cheap_fitness is None else repr(evaluation.cheap_fitness)
+        if not evaluation.full:
+            cell["fitness"] = ""
+        cells.append(cell)
+    return cells
+
+
+def evaluation_from_row(row: dict) -> Evaluation:
+    """The Evaluation of an evaluations.csv row; a row without a fidelity (an older run) is full."""
+    fidelity = row.get("fidelity") or FULL
+    cheap = row.get("cheap_fitness") or None
+    if fidelity == PRUNED:
+        row = {**row, "fitness": "0.0"}
+    return Evaluation(score_from_row(row), fidelity, None if cheap is None else float(cheap))
 
 
 def score_from_row(row: dict) -> Score:
@@ -304,6 +329,6 @@ def _csv_text(rows) -> str:
 def _read_frame(path: Path | io.StringIO, columns=()) -> pd.DataFrame:
     if isinstance(path, Path) and not path.exists():
         return pd.DataFrame(columns=list(columns))
-    numeric = (*METRICS, "fitted_states", "rca_clusters")
+    numeric = ("fitness", *METRICS, "fitted_states", "rca_clusters", "cheap_fitness")
     return pd.read_csv(path, dtype={"states": str, "failure": str, "best_key": str},
                        keep_default_na=False, na_values={c: [""] for c in numeric})
