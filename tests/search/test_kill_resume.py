@@ -50,16 +50,30 @@ def search(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(search) -> tuple:
-    out = search.parent / "uninterrupted"
+def pruning_search(search) -> Path:
+    """The same search with multi-fidelity evaluation ([search] prune)."""
+    path = search.parent / "prune.toml"
+    path.write_text(search.read_text().replace("[search]", "[search]\nprune = true"))
+    return path
+
+
+def run_uninterrupted(search: Path) -> tuple:
+    out = search.parent / f"uninterrupted-{search.stem}"
     subprocess.run(command("run", str(search), "--out", str(out), "--workers", "1"), check=True, timeout=TIMEOUT_S)
     return outcome(out)
 
 
-@pytest.mark.parametrize("workers, seed, max_kills", [(1, 11, 3), (2, 12, 2)])
-def test_killed_and_resumed_runs_end_as_the_uninterrupted_run(search, uninterrupted, workers, seed, max_kills):
+@pytest.fixture(scope="module")
+def uninterrupted(search) -> tuple:
+    return run_uninterrupted(search)
+
+
+@pytest.mark.parametrize("workers, seed, max_kills, prune", [(1, 11, 3, False), (2, 12, 2, False), (2, 13, 2, True)])
+def test_killed_and_resumed_runs_end_as_the_uninterrupted_run(request, workers, seed, max_kills, prune):
+    search = request.getfixturevalue("pruning_search" if prune else "search")
+    uninterrupted = run_uninterrupted(search) if prune else request.getfixturevalue("uninterrupted")
     rng = random.Random(seed)
-    out = search.parent / f"killed-{workers}"
+    out = search.parent / f"killed-{workers}-{search.stem}"
     args = command("run", str(search), "--out", str(out), "--workers", str(workers))
     kills = 0
     while kills < max_kills:
