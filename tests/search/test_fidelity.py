@@ -177,3 +177,14 @@ def test_the_cheap_settings_cut_only_the_baum_welch_iterations(tmp_path):
     assert cheap.rca == full.rca and cheap.seed == full.seed and cheap.weights == full.weights
     path.write_text('dataset = "data"\n')
     assert parse_search(path).cheap_settings() is None  # off by default
+
+
+def test_the_pareto_front_of_a_pruning_nsga2_run_holds_full_evaluations_only(tmp_path):
+    path = write_search(tmp_path, algorithm="nsga2", generations=3, name="nsga2.toml")
+    path.write_text(path.read_text().replace("[search]", "[search]\nprune = true"))
+    out = tmp_path / "nsga2"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    evaluations, pareto = RunFolder(out).evaluations(), RunFolder(out).pareto()
+    assert (evaluations["fidelity"] == "pruned").any()
+    assert len(pareto) >= 1 and (pareto["fidelity"] == "full").all() and pareto["fitness"].notna().all()
+    assert set(pareto["key"]) <= set(evaluations.loc[evaluations["fidelity"] == "full", "key"])
