@@ -53,7 +53,7 @@ def test_the_best_fraction_and_whatever_beats_the_best_are_promoted():
     assert promoted(cheap, 0.1, 0.45) == [False, True, True, True, True, False]
 
 
-def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart(reference):
+def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart(reference, capsys):
     evaluations = read_csv(reference / "evaluations.csv")
     pruned = [e for e in evaluations if e["fidelity"] == "pruned"]
     full = [e for e in evaluations if e["fidelity"] == "full"]
@@ -72,6 +72,8 @@ def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart
     for generation in {e["generation"] for e in evaluations}:  # the halving rule, per generation
         batch = [e for e in evaluations if e["generation"] == generation]
         assert sum(e["fidelity"] == "full" for e in batch) >= math.ceil(0.25 * len(batch))
+    assert main(["status", str(reference)]) == 0
+    assert f"{len(pruned)} pruned" in capsys.readouterr().out
 
 
 def test_a_pruned_candidate_never_becomes_the_best_however_well_it_would_score(folder, monkeypatch):
