@@ -89,12 +89,10 @@ def test_a_pruned_candidate_never_becomes_the_best_however_well_it_would_score(f
     out = folder / "hidden-best"
     assert main(["run", str(folder / "prune.toml"), "--out", str(out), "--generations", "6", "--quiet"]) == 0
     evaluations = read_csv(out / "evaluations.csv")
-    with_t = [e for e in evaluations if "T" in e["groups"].split("+")]
-    assert any(e["fidelity"] == "pruned" for e in with_t)
+    pruned = {e["key"] for e in evaluations if e["fidelity"] == "pruned"}
+    assert any("T" in key.split("|")[0].split("+") for key in pruned)  # it would have scored 0.99
     best = outcome(out)[2]
-    assert all(e["fidelity"] == "pruned" or e["key"] == best["key"] or float(e["fitness"]) <= best["fitness"]
-               for e in evaluations)
-    assert not any(e["key"] == best["key"] for e in with_t if e["fidelity"] == "pruned")
+    assert best["key"] not in pruned and RunFolder(out).best().key() == best["key"]
     assert best["fitness"] == max(float(e["fitness"]) for e in evaluations if e["fidelity"] == "full")
 
 
