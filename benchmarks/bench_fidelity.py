@@ -5,8 +5,9 @@ file's own [search] keys, plus ``prune = true``). Printed for each: the best can
 evaluations (full and pruned) and the wall time. Then every pruned candidate is evaluated
 fully (or its full score taken from the run without pruning) and ranked among the pruning
 run's full evaluations: how often it would have been in their top 5 %, and whether it would
-have beaten the best. The cost of a cheap evaluation as a fraction of a full one is measured
-on those same candidates (the cheap seconds of their pruned row against their full seconds).
+have beaten the best. The cost of a cheap evaluation as a fraction of a full one is timed on
+a sample of those candidates, cheap and full in turn in this process (one BLAS thread), so that
+both see the same load.
 
     python benchmarks/bench_fidelity.py [--generations N] [--population N] [--workers 2] [--out DIR]
 """
@@ -20,6 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from threadpoolctl import threadpool_limits
+
+from evoskill.fitness import evaluate
 from evoskill.search import load_search
 from evoskill.search.config import with_overrides
 from evoskill.search.fidelity import PRUNED
@@ -31,6 +35,7 @@ from evoskill.search.store import RunFolder
 SEARCHES = Path(__file__).resolve().parents[1] / "searches"
 FILES = ("robonaut-demo.toml", "wiping-circular.toml")
 TOP = 0.05
+COST_SAMPLE = 8  # candidates timed at both fidelities
 
 
 def run(search_file: Path, out: Path, overrides: dict) -> tuple[Path, float]:
@@ -71,12 +76,18 @@ def pruned_ranks(plain: dict, pruning: dict, workers: int) -> None:
           f"better than the pruning run's best: {len(beats)}")
     for e in in_top:
         print(f"    {e.score.candidate.key()}: cheap {e.cheap_fitness:.4f}, full {known[e.score.candidate.key()].fitness:.4f}")
-    cheap_s = sum(e.score.seconds for e in pruned)
-    full_s = sum(known[e.score.candidate.key()].seconds for e in pruned)
     pairs = [(e.cheap_fitness, known[e.score.candidate.key()].fitness) for e in pruned]
-    print(f"  cost of a cheap evaluation: {cheap_s / full_s:.2f} of a full one "
-          f"(the {len(pruned)} pruned candidates: {cheap_s:.0f} s cheap, {full_s:.0f} s full); "
-          f"cheap - full fitness: median {statistics.median(c - f for c, f in pairs):+.4f}")
+    print(f"  cheap - full fitness of the pruned: median {statistics.median(c - f for c, f in pairs):+.4f}")
+    sample = [e.score.candidate for e in pruned[:COST_SAMPLE]]
+    seconds = {False: 0.0, True: 0.0}
+    with threadpool_limits(1):
+        for candidate in sample:
+            for cheap in (False, True):
+                start = time.perf_counter()
+                evaluate(candidate, pruning["dataset"], spec.cheap_settings() if cheap else spec.settings())
+                seconds[cheap] += time.perf_counter() - start
+    print(f"  cost of a cheap evaluation: {seconds[True] / seconds[False]:.2f} of a full one "
+          f"({len(sample)} pruned candidates, in turn: {seconds[True]:.0f} s cheap, {seconds[False]:.0f} s full)")
 
 
 def pruning_file(search_file: Path, folder: Path) -> Path:
