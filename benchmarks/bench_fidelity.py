@@ -3,9 +3,9 @@
 For each shipped search file, two runs of the same seed: without pruning and with it (the
 file's own [search] keys, plus ``prune = true``). Printed for each: the best candidate, the
 evaluations (full and pruned) and the wall time. Then every pruned candidate is evaluated
-fully (or its full score taken from the run without pruning) and ranked among the pruning
-run's full evaluations: how often it would have been in their top 5 %, and whether it would
-have beaten the best. The cost of a cheap evaluation as a fraction of a full one is timed on
+fully (or its full score taken from the run without pruning) and ranked among every full
+evaluation of the two runs and of these: how often it would have been in their top 5 %, and
+whether it would have beaten the pruning run's best. The cost of a cheap evaluation as a fraction of a full one is timed on
 a sample of those candidates, cheap and full in turn in this process (one BLAS thread), so that
 both see the same load.
 
@@ -59,15 +59,15 @@ def summary(label: str, out: Path, seconds: float) -> dict:
 
 
 def pruned_ranks(plain: dict, pruning: dict, workers: int) -> None:
-    """Every pruned candidate's full score, ranked among the pruning run's full evaluations."""
-    known = {e.score.candidate.key(): e.score for e in plain["rows"]}
+    """Every pruned candidate's full score, ranked among every full score known."""
+    known = {e.score.candidate.key(): e.score for e in plain["rows"] + pruning["rows"] if e.full}
     pruned = [e for e in pruning["rows"] if e.fidelity == PRUNED]
     missing = [e.score.candidate for e in pruned if e.score.candidate.key() not in known]
     spec = pruning["spec"]
     with Evaluator(pruning["dataset"], spec.settings(), workers) as evaluator:
         for score in evaluator.map(missing):
             known[score.candidate.key()] = score
-    full = sorted((e.score.fitness for e in pruning["rows"] if e.full), reverse=True)
+    full = sorted((s.fitness for s in known.values()), reverse=True)
     cutoff = full[max(0, int(TOP * len(full)) - 1)]  # the fitness of the last candidate in the top 5 %
     in_top = [e for e in pruned if known[e.score.candidate.key()].fitness >= cutoff]
     beats = [e for e in pruned if known[e.score.candidate.key()].fitness > pruning["best"]["fitness"]]
