@@ -95,6 +95,7 @@ def test_the_covariance_reaches_the_hmm_the_heldout_baseline_and_the_automaton(t
 
 def test_a_run_folder_from_before_the_covariance_column_keeps_its_header(tmp_path):
     from evoskill.fitness import Score
+    from evoskill.search.fidelity import Evaluation
     from evoskill.search.store import EVALUATION_COLUMNS, RunFolder
 
     search = tmp_path / "s.toml"
@@ -103,8 +104,8 @@ def test_a_run_folder_from_before_the_covariance_column_keeps_its_header(tmp_pat
     old_header = [c for c in EVALUATION_COLUMNS if c != "covariance"]
     folder.evaluations_file.write_text(",".join(old_header) + "\n")  # as an older evoskill wrote it
     score = Score(Candidate(("SF",), 3), 0.5, {"symmetry": 0.25}, 3, 4, 1.0)
-    extent = folder.append_evaluations(2, [score])
+    extent = folder.append_evaluations(2, [Evaluation(score)])
     lines = folder.evaluations_file.read_text().splitlines()
     assert lines[0] == ",".join(old_header) and len(lines[1].split(",")) == len(old_header)
-    [(generation, again)] = folder.read_scores(extent)
-    assert generation == 2 and again.candidate == score.candidate and again.metrics == score.metrics
+    [(generation, again)] = folder.read_evaluations(extent)
+    assert generation == 2 and again.score.candidate == score.candidate and again.score.metrics == score.metrics

@@ -11,6 +11,7 @@ from evoskill.cli import main
 from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Score
 from evoskill.report import write_report
+from evoskill.search.fidelity import Evaluation
 from evoskill.search.run import RunState
 from evoskill.search.store import GENERATION_COLUMNS, METRICS, RunFolder, sha256_file
 
@@ -41,8 +42,8 @@ def fake_run(root: Path, wiping_path: Path, automaton, algorithm: str) -> Path:
         Score(Candidate(("angvel",), 4, "ergodic"), 0.0, {}, None, None, 0.1, "degenerate: one state"),
         Score(Candidate(("force",), 3, "ergodic"), 0.08, {m: 0.9 if m == "symmetry" else 0.3 for m in METRICS}, 3, 5, 0.6),
     ]
-    folder.append_evaluations(1, others)
-    extent = folder.append_evaluations(2, [best, others[0]])
+    folder.append_evaluations(1, [Evaluation(s) for s in others])
+    extent = folder.append_evaluations(2, [Evaluation(best), Evaluation(others[0])])
     log = [
         dict(zip(GENERATION_COLUMNS, (1, 3, 0, 0.08, 0.043, 0.9, 2.0, others[2].candidate.key()))),
         dict(zip(GENERATION_COLUMNS, (2, 1, 1, best.fitness, 0.09, 0.7, 1.0, best.candidate.key()))),
@@ -53,7 +54,7 @@ def fake_run(root: Path, wiping_path: Path, automaton, algorithm: str) -> Path:
         0, 3.0, extent, "generations",
     )))
     if algorithm == "nsga2":
-        folder.write_pareto([(2, best), (1, others[2])])
+        folder.write_pareto([(2, Evaluation(best)), (1, Evaluation(others[2]))])
     automaton.save(folder.best_dir / "automaton.json")
     return folder.path
 
