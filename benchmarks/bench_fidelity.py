@@ -50,7 +50,7 @@ def run(search_file: Path, out: Path, overrides: dict) -> tuple[Path, float]:
 def summary(label: str, out: Path, seconds: float) -> dict:
     folder = RunFolder(out)
     body, _ = folder.checkpoint()
-    rows = folder.read_evaluations(body["evaluations"]["bytes"])
+    rows = folder.read_evaluations(body["evaluations"])
     pruned = [e for _, e in rows if not e.full]
     print(f"  {label:<10} best {body['best']['fitness']:.4f} {body['best']['key']:<45} "
           f"evaluations {len(rows)} ({len(rows) - len(pruned)} full, {len(pruned)} pruned), "
