@@ -177,6 +177,8 @@ def test_the_cheap_settings_cut_only_the_baum_welch_iterations(tmp_path):
     assert cheap.rca == full.rca and cheap.seed == full.seed and cheap.weights == full.weights
     path.write_text('dataset = "data"\n')
     assert parse_search(path).cheap_settings() is None  # off by default
+    path.write_text('dataset = "data"\n[hmm]\nmax_iter = 5\n')  # fewer than cheap_max_iter: fine without pruning
+    assert parse_search(path).settings().hmm["max_iter"] == 5
 
 
 def test_the_pareto_front_of_a_pruning_nsga2_run_holds_full_evaluations_only(tmp_path):

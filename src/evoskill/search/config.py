@@ -283,7 +283,8 @@ def _backend(table: dict, where: str, flags: bool = False) -> dict:
 
 
 def _search(table: dict, max_iter: int, where: str) -> SearchOptions:
-    """[search]; ``max_iter``: the full evaluation's Baum-Welch iterations, which the cheap one must undercut."""
+    """[search]; ``max_iter``: the full evaluation's Baum-Welch iterations (a pruning search's cheap
+    evaluation must stop before them)."""
     check_keys(table, SEARCH_KEYS, f"{where}: [search]", SearchFileError)
     defaults = SearchOptions()
     prune = table.get("prune", defaults.prune)
@@ -297,7 +298,7 @@ def _search(table: dict, max_iter: int, where: str) -> SearchOptions:
         )
     cheap_max_iter = _integer(table.get("cheap_max_iter", defaults.cheap_max_iter), "[search] cheap_max_iter",
                               where, low=1)
-    if cheap_max_iter >= max_iter:
+    if prune and cheap_max_iter >= max_iter:
         raise SearchFileError(
             f"{where}: [search] cheap_max_iter {cheap_max_iter} must be smaller than the full evaluation's "
             f"[hmm] max_iter {max_iter}, or the cheap evaluation costs as much as the full one"
