@@ -2,6 +2,7 @@
 
 import csv
 import hashlib
+import json
 import math
 import shutil
 from pathlib import Path
@@ -74,6 +75,15 @@ def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart
         assert sum(e["fidelity"] == "full" for e in batch) >= math.ceil(0.25 * len(batch))
     assert main(["status", str(reference)]) == 0
     assert f"{len(pruned)} pruned" in capsys.readouterr().out
+    assert main(["status", str(reference), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["pruned"] == len(pruned) and summary["evaluations"] == len(evaluations)
+    # explain reads full evaluations only: a pruned row is neither a runner-up nor a point of the state curve
+    assert main(["explain", str(reference), "--json"]) == 0
+    explained = json.loads(capsys.readouterr().out)
+    assert explained["evaluations"] == len(full)
+    assert not {r["key"] for r in explained["runners_up"]} & pruned_keys
+    assert not {p["key"] for p in explained["state_curve"]} & pruned_keys
 
 
 def test_a_pruned_candidate_never_becomes_the_best_however_well_it_would_score(folder, monkeypatch):

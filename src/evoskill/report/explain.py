@@ -90,7 +90,7 @@ class Explanation:
     selection_coherence: float
     runners_up: tuple[RunnerUp, ...]
     state_curve: tuple[StatePoint, ...]
-    evaluations: int  # evaluations of the run read for the runners-up and the curve
+    evaluations: int  # full evaluations of the run read for the runners-up and the curve
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -112,7 +112,10 @@ def explain(target: str | os.PathLike, dataset: str | os.PathLike | Dataset | No
         automaton = _load_automaton(path)
         if (path.parent.parent / "run.json").exists():
             folder = RunFolder(path.parent.parent)
-    scores = [] if folder is None else [s for _, s in folder.read_scores(folder.checkpoint()[0]["evaluations"])]
+    # a pruned candidate (evoskill.search.fidelity) has no full score: neither a runner-up nor a curve point
+    scores = [] if folder is None else [
+        e.score for _, e in folder.read_evaluations(folder.checkpoint()[0]["evaluations"]) if e.full
+    ]
     chosen = _chosen(folder, automaton, scores)
     if automaton is not None and automaton.candidate != chosen.candidate:
         automaton = None  # exported from another candidate than the run's best: do not use its states
