@@ -23,11 +23,11 @@ from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
-# is a prior of mirrored tasks that a chain or a cycle fails, but with weight 0 the Robonaut demo
-# ended on a distractor (docs/scorer.md), so it keeps weight 1 until a metric separates them.
+# is reported but not weighted: it is a prior of mirrored tasks that a chain or a cycle fails,
+# and it swings between neighbouring state counts (docs/scorer.md).
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
-    "symmetry": 1.0,
+    "symmetry": 0.0,
     "determinacy": 1.0,
     "likelihood": 1.0,
     "consistency": 1.0,
@@ -50,7 +50,7 @@ class Settings:
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
     max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
-    folds: int = 2  # held-out likelihood: recordings split round-robin into folds
+    folds: int = 2  # held-out likelihood: every recording cut into this many blocks (heldout_gain)
     # Groups the selection coherence weighs the candidate's selection against: the groups the
     # search may select (None: all of the dataset's groups).
     reference_groups: tuple[str, ...] | None = None
@@ -200,23 +200,23 @@ def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, 
 def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> float:
     """Held-out log-likelihood gain of the HMM over one Gaussian, nats per sample per dimension.
 
-    Recordings are split round-robin into ``folds``; each fold is scored by an HMM and a single
-    Gaussian (same covariance type) fitted on the other folds. With one recording, its first
-    half trains and its second half is scored. Per sample and per dimension, the gain compares
-    feature sets of different sizes.
+    Every recording is cut into ``folds`` contiguous blocks, and held-out fold ``f`` holds block
+    ``(i + f) mod folds`` of recording ``i``: each fold is scored by an HMM and a single
+    Gaussian (same covariance type) fitted on the other blocks. So every fold trains on every
+    recording, and the gain measures whether the states generalise to unseen samples rather
+    than whether whole recordings resemble each other: with the few, unlike recordings of real
+    sets (four wiping demonstrations, six different exercise routines) a held-out recording
+    holds states no other recording shows, and whole-recording folds scored most candidates
+    below one Gaussian. The blocks are a half-sampling scheme in the spirit of Celeux and
+    Durand (Comput. Stat. 2008). Per sample and per dimension, the gain compares feature sets
+    of different sizes.
     """
-    sequences = features.sequences()
-    if len(sequences) == 1:
-        half = len(sequences[0]) // 2
-        splits = [([sequences[0][:half]], [sequences[0][half:]])]
-    else:
-        k = min(folds, len(sequences))
-        splits = [
-            ([s for i, s in enumerate(sequences) if i % k != f], [s for i, s in enumerate(sequences) if i % k == f])
-            for f in range(k)
-        ]
+    blocks = [np.array_split(sequence, folds) for sequence in features.sequences()]
     gain, n_values = 0.0, 0
-    for train, test in splits:
+    for fold in range(folds):
+        held = [(i + fold) % folds for i in range(len(blocks))]
+        train = [b for parts, h in zip(blocks, held) for j, b in enumerate(parts) if j != h and len(b)]
+        test = [parts[h] for parts, h in zip(blocks, held) if len(parts[h])]
         X_train, X_test = np.concatenate(train), np.concatenate(test)
         model = fit_hmm(X_train, [len(s) for s in train])
         hmm_loglik = model.score(X_test, [len(s) for s in test])
