@@ -134,22 +134,10 @@ def test_determinacy_rejects_bad_masks(masks, message):
         qs.determinacy(masks)
 
 
-@pytest.mark.parametrize("gain, score", [(0.0, 0.0), (math.log(2) / 2, 0.5), (math.log(10) / 2, 0.9),
-                                         (-math.log(3), 0.0), (math.inf, 1.0), (-math.inf, 0.0)])
+@pytest.mark.parametrize("gain, score", [(0.0, 0.5), (math.log(3), 0.75), (-math.log(3), 0.25),
+                                         (math.inf, 1.0), (-math.inf, 0.0)])
 def test_likelihood_gain_score(gain, score):
     assert qs.likelihood_gain_score(gain) == pytest.approx(score)
-
-
-def test_the_likelihood_score_is_the_share_of_variance_two_gaussian_states_explain():
-    # Two equally likely states at -m and +m with unit variance: the total variance is 1 + m^2,
-    # so the states explain R^2 = m^2 / (1 + m^2), and each sample gains 1/2 log(1 + m^2)
-    # nats of likelihood over one Gaussian when the states are known.
-    rng = np.random.default_rng(0)
-    m = 2.0
-    x = np.concatenate([rng.normal(-m, 1, 200_000), rng.normal(m, 1, 200_000)])
-    one = -0.5 * np.log(2 * np.pi * x.var()) - 0.5
-    two = -0.5 * np.log(2 * np.pi) - 0.5
-    assert qs.likelihood_gain_score(two - one) == pytest.approx(m**2 / (1 + m**2), abs=2e-3)
 
 
 def test_likelihood_gain_nan_is_an_error():
@@ -241,7 +229,7 @@ def test_qs_metrics_holds_every_metric_and_combines():
     sequences = [CLEAN, JITTERY]
     masks = [np.zeros(CLEAN.size, bool), np.arange(JITTERY.size) < 7]
     metrics = qs.QSMetrics.compute(sequences, 4, min_dwell=3, indeterminate_masks=masks,
-                                   likelihood_gain=math.log(2) / 2)
+                                   likelihood_gain=0.0)
     values = metrics.as_dict()
     assert list(values) == [f.name for f in dataclasses.fields(qs.QSMetrics)]
     assert values["determinacy"] == pytest.approx(1 - 7 / 26)

@@ -13,6 +13,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.special import expit
 from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.suggest import did_you_mean
@@ -80,19 +81,18 @@ def determinacy(indeterminate_masks) -> float:
 
 
 def likelihood_gain_score(gain_nats_per_sample_dim) -> float:
-    """``1 - exp(-2 g)`` of a held-out log-likelihood gain ``g``, 0 for ``g <= 0``.
+    """The logistic ``1 / (1 + exp(-g))`` of a held-out log-likelihood gain ``g``.
 
     ``g`` is the HMM's gain over a one-state Gaussian on the same features, in nats per
     sample per dimension (so subsets of different size compare); it is computed by the
-    evaluation.  For Gaussian states, ``g = -1/2 log(1 - R^2)`` per dimension, where ``R^2`` is
-    the share of the variance the states explain, so the score reads as a held-out ``R^2``:
-    states that explain nothing held out (white noise split in two, say) score 0, half
-    a nat 0.63, 1 nat 0.86, 2 nats 0.98.
+    evaluation.  No gain scores 0.5, 1 nat 0.73, 3 nats 0.95; a loss of 1 nat 0.27.  The
+    score is soft below 0: with few recordings an HMM may generalise worse than one Gaussian
+    for every candidate, and the metric then still ranks them instead of vetoing all.
     """
     gain = float(gain_nats_per_sample_dim)
     if math.isnan(gain):
         raise ValueError("the likelihood gain is NaN")
-    return float(-np.expm1(-2.0 * gain)) if gain > 0 else 0.0
+    return float(expit(gain))
 
 
 def consistency(sequences, min_dwell) -> float:
