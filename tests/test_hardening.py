@@ -407,3 +407,15 @@ def test_write_atomic_fsyncs_the_folder_and_never_touches_the_umask(tmp_path, mo
     assert (tmp_path / "a.txt").read_text() == "text"
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o640  # 0o666 less the umask
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_resume_refuses_a_run_started_by_another_evoskill_version(tmp_path, tiny_run):
+    run = copy_run(tiny_run, tmp_path / "run")
+    info = json.loads((run / "run.json").read_text())
+    info["evoskill_version"] = "0.0.1"
+    (run / "run.json").write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    before = snapshot(run)
+    result = cli("resume", run, "--generations", "3", "--quiet")
+    assert result.code == 1
+    assert "started with evoskill 0.0.1" in result.error_line and "mix the fitness of two scorers" in result.error_line
+    assert snapshot(run) == before

@@ -120,6 +120,7 @@ def _resume(args: argparse.Namespace) -> int:
     folder = RunFolder(args.run_dir)
     limits = _limits(args)
     folder.check()  # everything validated before run.json takes the new limits
+    _check_version(folder)
     _check_scheduler(with_overrides(folder.spec(), **limits, workers=args.workers, backend=args.backend,
                                     scheduler=args.scheduler))
     dataset = folder.dataset()
@@ -127,6 +128,19 @@ def _resume(args: argparse.Namespace) -> int:
         with folder.lock():  # not while another process runs it
             folder.update_overrides(limits)
     return _search(folder, args, dataset)
+
+
+def _check_version(folder) -> None:
+    """A run resumes only with the evoskill that started it: another version may score the same
+    candidate differently, and the run would mix two scorers' fitness."""
+    from evoskill import __version__
+    from evoskill.errors import EvoskillError
+
+    started = folder.info().get("evoskill_version")
+    if started is not None and started != __version__:
+        raise EvoskillError(
+            f"{folder.run_file}: the run was started with evoskill {started}, this is evoskill {__version__}; "
+            f"resuming would mix the fitness of two scorers. Resume it with evoskill {started}, or start a new run")
 
 
 def _check_scheduler(spec) -> None:
