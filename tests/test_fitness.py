@@ -3,7 +3,8 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
-from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik
+from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik, heldout_gain
+from evoskill.preprocess import Features
 
 INFORMATIVE = ("SF", "SM", "T")
 
@@ -129,3 +130,43 @@ def test_several_starts_find_a_better_segmentation_than_one(wiping):
         single.append(segment(candidate, wiping, settings).model.history_[-1])
         robust.append(segment(candidate, wiping, several).model.history_[-1])
     assert np.mean(robust) > np.mean(single)
+
+
+class _RecordingFit:
+    """A stand-in for the HMM fit of heldout_gain: remembers what it trained on, scores 0."""
+
+    min_covar = 1e-3
+
+    def __init__(self):
+        self.trained = []
+
+    def __call__(self, X, lengths):
+        self.trained.append((X.copy(), list(lengths)))
+        return self
+
+    def score(self, X, lengths):
+        return 0.0
+
+
+@pytest.mark.parametrize("lengths, folds", [([10, 11, 12], 2), ([9, 14, 7, 12], 3), ([20], 2)])
+def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_out_once(lengths, folds):
+    # Sample t of recording i carries the value 1000 i + t, so each block is recognisable.
+    X = np.concatenate([1000 * i + np.arange(n, dtype=float) for i, n in enumerate(lengths)])[:, None]
+    features = Features(X, np.array(lengths), [f"r{i}" for i in range(len(lengths))], None, None)
+    fit = _RecordingFit()
+    gain = heldout_gain(features, fit, folds, "diag")
+    assert len(fit.trained) == folds
+    held_out = []
+    for X_train, train_lengths in fit.trained:
+        recordings = set((X_train[:, 0] // 1000).astype(int))
+        assert recordings == set(range(len(lengths)))  # every recording is in every fold's training set
+        assert sum(train_lengths) == len(X_train)
+        held_out.append(np.setdiff1d(X[:, 0], X_train[:, 0]))
+    # the held-out blocks of the folds cover every sample exactly once
+    assert np.array_equal(np.sort(np.concatenate(held_out)), np.sort(X[:, 0]))
+    # the gain is the HMM's (0 here) minus one Gaussian's held-out log-likelihood, per value
+    expected = 0.0
+    for X_train, _ in fit.trained:
+        X_test = X[~np.isin(X[:, 0], X_train[:, 0])]
+        expected -= gaussian_loglik(X_train, X_test, "diag", 1e-3)
+    assert gain == pytest.approx(expected / X.size)
