@@ -204,10 +204,9 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> fl
     ``(i + f) mod folds`` of recording ``i``: each fold is scored by an HMM and a single
     Gaussian (same covariance type) fitted on the other blocks. So every fold trains on every
     recording, and the gain measures whether the states generalise to unseen samples rather
-    than whether whole recordings resemble each other: with the few, unlike recordings of real
-    sets (four wiping demonstrations, six different exercise routines) a held-out recording
-    holds states no other recording shows, and whole-recording folds scored most candidates
-    below one Gaussian. The blocks are a half-sampling scheme in the spirit of Celeux and
+    than whether whole recordings resemble each other: with few recordings (four wiping
+    demonstrations) whole-recording folds scored every state count below one Gaussian
+    (docs/scorer.md). The blocks are a half-sampling scheme in the spirit of Celeux and
     Durand (Comput. Stat. 2008). Per sample and per dimension, the gain compares feature sets
     of different sizes.
     """
