@@ -3,8 +3,9 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
-from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik, heldout_gain
+from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik, heldout
 from evoskill.preprocess import Features
+from evoskill.hmm import GaussianHMM
 
 INFORMATIVE = ("SF", "SM", "T")
 
@@ -33,7 +34,7 @@ def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):
     assert 0.0 < first.fitness <= 1.0
     assert set(first.metrics) == {
         "transition_sparsity", "symmetry", "determinacy", "likelihood", "consistency",
-        "recording_independence", "occupancy", "selection_coherence",
+        "recording_independence", "occupancy", "selection_coherence", "distinctness",
     }
     assert all(0.0 <= v <= 1.0 for v in first.metrics.values())
     assert first.n_states == 6 and first.n_clusters >= 1 and first.seconds > 0
@@ -133,9 +134,14 @@ def test_several_starts_find_a_better_segmentation_than_one(wiping):
 
 
 class _RecordingFit:
-    """A stand-in for the HMM fit of heldout_gain: remembers what it trained on, scores 0."""
+    """A stand-in for the HMM fit of heldout: remembers what it trained on, scores 0, and its
+    two states merge at no cost."""
 
     min_covar = 1e-3
+    n_states = 2
+    covariance = "diag"
+    means_ = np.array([[0.0], [1.0]])
+    covars_ = np.ones((2, 1))
 
     def __init__(self):
         self.trained = []
@@ -147,6 +153,12 @@ class _RecordingFit:
     def score(self, X, lengths):
         return 0.0
 
+    def predict_proba(self, X, lengths):
+        return np.full((len(X), 2), 0.5)
+
+    def score_merged(self, X, lengths, pairs, occupancy):
+        return np.zeros(len(pairs))
+
 
 @pytest.mark.parametrize("lengths, folds", [([10, 11, 12], 2), ([9, 14, 7, 12], 3), ([20], 2)])
 def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_out_once(lengths, folds):
@@ -154,7 +166,7 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
     X = np.concatenate([1000 * i + np.arange(n, dtype=float) for i, n in enumerate(lengths)])[:, None]
     features = Features(X, np.array(lengths), [f"r{i}" for i in range(len(lengths))], None, None)
     fit = _RecordingFit()
-    gain = heldout_gain(features, fit, folds, "diag")
+    result = heldout(features, fit, folds, "diag")
     assert len(fit.trained) == folds
     held_out = []
     for X_train, train_lengths in fit.trained:
@@ -169,4 +181,24 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
     for X_train, _ in fit.trained:
         X_test = X[~np.isin(X[:, 0], X_train[:, 0])]
         expected -= gaussian_loglik(X_train, X_test, "diag", 1e-3)
-    assert gain == pytest.approx(expected / X.size)
+    assert result.gain == pytest.approx(expected / X.size)
+    assert result.distinctness == 0.5  # the two states merge at no cost: one distinct state
+
+
+@pytest.mark.parametrize("pattern, expected", [([0, 1, 2], 1.0), ([0, 1, 0], 2 / 3)])
+def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(pattern, expected):
+    # Six recordings walk the left-right chain 0 -> 1 -> 2; in the second pattern the third
+    # position emits what the first does, so the data hold two distinct states, not three.
+    rng = np.random.default_rng(0)
+    means = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    sequences = [means[np.repeat(pattern, rng.integers(40, 60, size=3))] for _ in range(6)]
+    sequences = [s + 0.5 * rng.standard_normal(s.shape) for s in sequences]
+    features = Features(np.vstack(sequences), np.array([len(s) for s in sequences]),
+                        [f"r{i}" for i in range(6)], None, None)
+
+    def fit(X, lengths):
+        return GaussianHMM(3, topology="left-right", max_iter=30, random_state=0).fit(X, lengths)
+
+    result = heldout(features, fit, 2, "diag")
+    assert result.distinctness == pytest.approx(expected)
+    assert result.gain > 0.5

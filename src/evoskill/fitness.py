@@ -24,7 +24,8 @@ from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
 # is reported but not weighted: it is a prior of mirrored tasks that a chain or a cycle fails,
-# and it swings between neighbouring state counts (docs/scorer.md).
+# and it swings between neighbouring state counts (docs/scorer.md). Distinctness (the merge
+# test) is reported but not weighted: weighted, it left the suite's rates where they were.
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
     "symmetry": 0.0,
@@ -34,6 +35,7 @@ DEFAULT_WEIGHTS = {
     "recording_independence": 1.0,
     "occupancy": 1.0,
     "selection_coherence": 1.0,
+    "distinctness": 0.0,
 }
 @dataclass(frozen=True)
 class Settings:
@@ -50,7 +52,7 @@ class Settings:
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
     max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
-    folds: int = 2  # held-out likelihood: every recording cut into this many blocks (heldout_gain)
+    folds: int = 2  # held-out blocks: every recording cut into this many (heldout)
     # Groups the selection coherence weighs the candidate's selection against: the groups the
     # search may select (None: all of the dataset's groups).
     reference_groups: tuple[str, ...] | None = None
@@ -170,13 +172,15 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
         model = _hmm(n_states, candidate, seg.model.random_state, settings)
         return model.set_params(n_restarts=1).fit(X, lengths, init_means=seg.rca.centers_)
 
+    held_out = heldout(seg.features, fit_hmm, settings.folds, seg.model.covariance)
     metrics = qs.QSMetrics.compute(
         sequences,
         n_states,
         min_dwell=min_dwell_samples(dataset, settings),
         indeterminate_masks=qs.split(seg.indeterminate, lengths),
-        likelihood_gain=heldout_gain(seg.features, fit_hmm, settings.folds, seg.model.covariance),
+        likelihood_gain=held_out.gain,
     ).as_dict()
+    metrics["distinctness"] = held_out.distinctness
     gains = reference_gains(seg.states, candidate, dataset, settings)
     metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
@@ -197,8 +201,22 @@ def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, 
     return qs.group_gains(states, features.X, {name: slice(a, b) for name, a, b in zip(names, bounds, bounds[1:])})
 
 
-def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> float:
-    """Held-out log-likelihood gain of the HMM over one Gaussian, nats per sample per dimension.
+# The merge test's threshold, nats per sample of the two states. Merging two Gaussians of equal
+# variance whose means lie delta standard deviations apart costs 1/2 log(1 + delta^2 / 4) per
+# sample: 0.11 at delta = 1. States closer than about one standard deviation count as one.
+MERGE_COST = 0.1
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """What the held-out blocks say about a candidate's states (:func:`heldout`)."""
+
+    gain: float  # log-likelihood gain of the HMM over one Gaussian, nats per held-out value
+    distinctness: float  # mean over the folds of qs.distinctness of the merge test
+
+
+def heldout(features: Features, fit_hmm, folds: int, covariance: str) -> HeldOut:
+    """Held-out likelihood gain and merge test of the states, on blocks of every recording.
 
     Every recording is cut into ``folds`` contiguous blocks, and held-out fold ``f`` holds block
     ``(i + f) mod folds`` of recording ``i``: each fold is scored by an HMM and a single
@@ -209,19 +227,50 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str) -> fl
     (docs/scorer.md). The blocks are a half-sampling scheme in the spirit of Celeux and
     Durand (Comput. Stat. 2008). Per sample and per dimension, the gain compares feature sets
     of different sizes.
+
+    The merge test asks of each state and its nearest state (:func:`nearest_pairs`) whether
+    the held-out blocks tell them apart: the pair is *separated* when merging their emissions
+    (``GaussianHMM.score_merged``) costs more than ``MERGE_COST`` nats of held-out
+    log-likelihood per held-out sample of the two states (their share by training occupancy).
+    States that are not separated count as one (``qs.distinctness``).
     """
     blocks = [np.array_split(sequence, folds) for sequence in features.sequences()]
-    gain, n_values = 0.0, 0
+    gain, n_values, distinct = 0.0, 0, []
     for fold in range(folds):
         held = [(i + fold) % folds for i in range(len(blocks))]
         train = [b for parts, h in zip(blocks, held) for j, b in enumerate(parts) if j != h and len(b)]
         test = [parts[h] for parts, h in zip(blocks, held) if len(parts[h])]
         X_train, X_test = np.concatenate(train), np.concatenate(test)
-        model = fit_hmm(X_train, [len(s) for s in train])
-        hmm_loglik = model.score(X_test, [len(s) for s in test])
+        train_lengths, test_lengths = [len(s) for s in train], [len(s) for s in test]
+        model = fit_hmm(X_train, train_lengths)
+        hmm_loglik = model.score(X_test, test_lengths)
         gain += hmm_loglik - gaussian_loglik(X_train, X_test, covariance, model.min_covar)
         n_values += X_test.size
-    return gain / n_values
+        pairs = nearest_pairs(model)
+        occupancy = model.predict_proba(X_train, train_lengths).sum(axis=0)
+        merged = model.score_merged(X_test, test_lengths, pairs, occupancy)
+        pair_samples = occupancy[pairs].sum(axis=1) / occupancy.sum() * len(X_test)
+        separated = hmm_loglik - merged > MERGE_COST * pair_samples
+        distinct.append(qs.distinctness(model.n_states, pairs, separated))
+    return HeldOut(gain / n_values, float(np.mean(distinct)))
+
+
+def nearest_pairs(model: GaussianHMM) -> np.ndarray:
+    """Each state with its nearest state, (pairs, 2) without repeats.
+
+    Nearest by the squared distance of the means in units of the two states' variances,
+    ``sum_d (mu_ad - mu_bd)^2 / (s2_ad + s2_bd)`` (the diagonal of full covariances).
+    """
+    means = np.asarray(model.means_)
+    variances = np.asarray(model.covars_)
+    if model.covariance == "full":
+        variances = np.diagonal(variances, axis1=-2, axis2=-1)
+    elif model.covariance == "spherical":
+        variances = np.repeat(variances[:, None], means.shape[1], axis=1)
+    distance = (((means[:, None] - means[None]) ** 2) / (variances[:, None] + variances[None])).sum(-1)
+    np.fill_diagonal(distance, np.inf)
+    pairs = np.sort(np.column_stack([np.arange(len(means)), distance.argmin(axis=1)]), axis=1)
+    return np.unique(pairs, axis=0)
 
 
 def gaussian_loglik(X_train: np.ndarray, X_test: np.ndarray, covariance: str, min_covar: float) -> float:

@@ -183,6 +183,42 @@ def test_symmetric_topology_ties_emissions_and_decodes_emission_states():
     assert model.predict_proba(X, lengths).shape == (X.shape[0], 3)
 
 
+@pytest.mark.parametrize("covariance", ["diag", "full", "spherical"])
+def test_merged_score_is_the_score_with_moment_matched_emissions(covariance, chain_data):
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, covariance=covariance, max_iter=10, random_state=0).fit(X, lengths)
+    occupancy = model.predict_proba(X, lengths).sum(axis=0)
+    pairs = [(0, 1), (1, 2), (0, 2)]
+    merged = model.score_merged(X, lengths, pairs, occupancy)
+    for (a, b), total in zip(pairs, merged):
+        by_hand = clone(model)
+        for name in ("startprob_", "transmat_", "weights_", "means_", "covars_"):
+            setattr(by_hand, name, getattr(model, name).copy())
+        w = occupancy[[a, b]] / occupancy[[a, b]].sum()
+        mean = w @ model.means_[[a, b]]
+        spread = [np.outer(m - mean, m - mean) for m in model.means_[[a, b]]]
+        if covariance == "full":
+            covar = sum(wi * (model.covars_[i] + s) for wi, i, s in zip(w, (a, b), spread))
+        elif covariance == "diag":
+            covar = sum(wi * (model.covars_[i] + np.diag(s)) for wi, i, s in zip(w, (a, b), spread))
+        else:
+            covar = sum(wi * (model.covars_[i] + np.diag(s).mean()) for wi, i, s in zip(w, (a, b), spread))
+        by_hand.means_[[a, b]] = mean
+        by_hand.covars_[[a, b]] = covar
+        assert total == pytest.approx(by_hand.score(X, lengths), rel=1e-10)
+        assert total < model.score(X, lengths)  # the chain's states are distinct
+
+
+def test_merging_two_states_with_one_emission_costs_nothing(chain_data):
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, max_iter=10, random_state=0).fit(X, lengths)
+    model.means_[2], model.covars_[2] = model.means_[1], model.covars_[1]
+    merged = model.score_merged(X, lengths, [(1, 2)], np.ones(3))
+    assert merged[0] == pytest.approx(model.score(X, lengths), rel=1e-12)
+    with pytest.raises(ValueError, match="n_mix = 1"):
+        GaussianHMM(2, n_mix=2, max_iter=2, random_state=0).fit(X, lengths).score_merged(X, lengths, [(0, 1)], [1, 1])
+
+
 def test_mixture_emissions_fit_two_clusters_per_state():
     rng = np.random.default_rng(2)
     centres = np.array([[[-4.0, 0.0], [4.0, 0.0]], [[0.0, 10.0], [0.0, 16.0]]])

@@ -169,6 +169,27 @@ def test_occupancy_and_visited_count():
 
 # --- degeneracy guard -----------------------------------------------------------------------
 
+# --- distinctness (the merge test) -----------------------------------------------------------
+@pytest.mark.parametrize("pairs, separated, expected", [
+    ([[0, 1], [1, 2], [2, 3]], [True, True, True], 1.0),  # every tested pair told apart
+    ([[0, 1], [1, 2], [2, 3]], [False, True, True], 3 / 4),  # 0 and 1 count as one
+    ([[0, 1], [1, 2], [2, 3]], [False, False, True], 2 / 4),  # 0, 1, 2 joined through 1
+    ([[0, 3], [1, 2]], [False, False], 2 / 4),  # two joined pairs
+    (np.empty((0, 2)), [], 1.0),  # nothing tested: every state counts
+])
+def test_distinctness_counts_the_groups_of_states_not_told_apart(pairs, separated, expected):
+    assert qs.distinctness(4, pairs, separated) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("pairs, separated, message", [
+    ([[0, 4]], [True], "states 0..3"),
+    ([[0, 1]], [True, False], "one value per pair"),
+])
+def test_distinctness_rejects_bad_pairs(pairs, separated, message):
+    with pytest.raises(ValueError, match=message):
+        qs.distinctness(4, pairs, separated)
+
+
 @pytest.mark.parametrize("sequences, n_states, features, reason", [
     ([[2, 2, 2], [2, 2]], 3, None, "one state"),
     ([[0, 1, 0]], 3, None, "state 2 never visited"),

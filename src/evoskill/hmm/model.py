@@ -209,6 +209,43 @@ class GaussianHMM(BaseEstimator):
         return em.loglikelihood(params, grid, topology, self.covariance)[0]
 
     @_single_threaded_blas
+    def score_merged(self, X, lengths, pairs, occupancy):
+        """Total log-likelihood of ``X`` with the emissions of each pair ``(a, b)`` merged.
+
+        Both states of a pair get the one Gaussian that matches their ``occupancy``-weighted
+        moments (the M-step of a model whose two states share an emission); the transitions,
+        and so the hidden structure, stay as fitted.  Returns ``(len(pairs),)`` totals.
+        """
+        if self.n_mix != 1:
+            raise ValueError("merging states needs single-Gaussian emissions (n_mix = 1)")
+        grid, params, topology = self._inference_inputs(X, lengths)
+        pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+        weights = np.asarray(occupancy, dtype=float)[pairs] + 1e-12
+        weights /= weights.sum(axis=1, keepdims=True)
+        means = params.means[0][pairs]  # (P, 2, D)
+        merged_mean = np.einsum("pi,pid->pd", weights, means)
+        delta = means - merged_mean[:, None]
+        covars = params.covars[0][pairs]
+        if self.covariance == "diag":
+            merged_covar = np.einsum("pi,pid->pd", weights, covars + delta**2)
+        elif self.covariance == "spherical":
+            merged_covar = np.einsum("pi,pi->p", weights, covars + (delta**2).mean(axis=-1))
+        else:
+            outer = delta[..., :, None] * delta[..., None, :]
+            merged_covar = np.einsum("pi,pide->pde", weights, covars + outer)
+        totals = np.empty(len(pairs))
+        # Chunks of pairs keep the (pairs, rows, states) densities near 2**23 values.
+        chunk = max(1, 2**23 // max(1, grid.X.shape[0] * self.n_states))
+        for start in range(0, len(pairs), chunk):
+            rows = np.arange(start, min(start + chunk, len(pairs)))
+            sets = params.take(np.zeros(len(rows), dtype=np.intp))
+            for side in (0, 1):
+                sets.means[np.arange(len(rows)), pairs[rows, side]] = merged_mean[rows]
+                sets.covars[np.arange(len(rows)), pairs[rows, side]] = merged_covar[rows]
+            totals[rows] = em.loglikelihood(sets, grid, topology, self.covariance).sum(axis=1)
+        return totals
+
+    @_single_threaded_blas
     def score_samples(self, X, lengths=None):
         """Total log-likelihood and emission-state posteriors (n_samples, n_states)."""
         grid, params, topology = self._inference_inputs(X, lengths)

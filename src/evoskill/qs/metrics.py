@@ -13,6 +13,8 @@ from collections import Counter
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.special import expit
 from sklearn.metrics import normalized_mutual_info_score
 
@@ -143,6 +145,28 @@ def occupancy(sequences, n_states) -> float:
     """Fraction of the ``n_states`` declared states that some sequence visits."""
     check_sequences(sequences, n_states)
     return n_visited(sequences) / check_n_states(n_states)
+
+
+def distinctness(n_states, pairs, separated) -> float:
+    """Fraction of the declared states that the data can tell apart: a merge test.
+
+    ``pairs`` (P, 2) are the pairs of states tested and ``separated`` (P,) whether the
+    held-out data tell the two apart (merging their emissions lowers the held-out
+    likelihood).  Pairs not separated join their states; the count of the joined groups
+    (connected components) over ``n_states`` is the score.  A left-right chain that walks
+    through one qualitative state twice, as two positions with the same emission, scores
+    below 1; states split from one another only by noise too.
+    """
+    n_states = check_n_states(n_states)
+    pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    separated = np.asarray(separated, dtype=bool).reshape(-1)
+    if separated.shape[0] != pairs.shape[0]:
+        raise ValueError(f"separated must have one value per pair ({pairs.shape[0]}), got {separated.shape[0]}")
+    if pairs.size and (pairs.min() < 0 or pairs.max() >= n_states):
+        raise ValueError(f"pairs must hold states 0..{n_states - 1}")
+    joined = pairs[~separated]
+    graph = coo_matrix((np.ones(len(joined)), (joined[:, 0], joined[:, 1])), shape=(n_states, n_states))
+    return connected_components(graph, directed=False)[0] / n_states
 
 
 def degenerate_reason(sequences, n_states, features=None) -> str | None:

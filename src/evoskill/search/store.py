@@ -312,7 +312,7 @@ def score_from_row(row: dict) -> Score:
     return Score(
         from_row(row),
         float(row["fitness"]),
-        {m: float(row[m]) for m in METRICS if row[m] != ""},
+        {m: float(row[m]) for m in METRICS if row.get(m, "") != ""},  # older runs lack newer metrics
         int(row["fitted_states"]) if row["fitted_states"] else None,
         int(row["rca_clusters"]) if row["rca_clusters"] else None,
         float(row["seconds"]),
