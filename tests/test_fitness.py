@@ -202,3 +202,16 @@ def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(
     result = heldout(features, fit, 2, "diag")
     assert result.distinctness == pytest.approx(expected)
     assert result.gain > 0.5
+
+
+def test_scored_folds_fits_and_scores_the_first_folds_only():
+    lengths = [10, 11, 12]
+    X = np.concatenate([1000 * i + np.arange(n, dtype=float) for i, n in enumerate(lengths)])[:, None]
+    features = Features(X, np.array(lengths), [f"r{i}" for i in range(len(lengths))], None, None)
+    one, every = _RecordingFit(), _RecordingFit()
+    first = heldout(features, one, 2, "diag", scored=1)
+    heldout(features, every, 2, "diag")
+    assert len(one.trained) == 1
+    np.testing.assert_array_equal(one.trained[0][0], every.trained[0][0])  # the same first fold
+    X_test = X[~np.isin(X[:, 0], one.trained[0][0][:, 0])]
+    assert first.gain == pytest.approx(-gaussian_loglik(one.trained[0][0], X_test, "diag", 1e-3) / X_test.size)

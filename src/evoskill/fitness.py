@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from evoskill import qs
+from evoskill.blas import single_blas_thread
 from evoskill.candidate import AUTO, Candidate
 from evoskill.cluster import RCA
 from evoskill.data import Dataset
@@ -24,8 +25,7 @@ from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
 # is reported but not weighted: it is a prior of mirrored tasks that a chain or a cycle fails,
-# and it swings between neighbouring state counts (docs/scorer.md). Distinctness (the merge
-# test) is reported but not weighted: weighted, it left the suite's rates where they were.
+# and it swings between neighbouring state counts (docs/scorer.md).
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
     "symmetry": 0.0,
@@ -35,7 +35,7 @@ DEFAULT_WEIGHTS = {
     "recording_independence": 1.0,
     "occupancy": 1.0,
     "selection_coherence": 1.0,
-    "distinctness": 0.0,
+    "distinctness": 1.0,
 }
 @dataclass(frozen=True)
 class Settings:
@@ -52,7 +52,8 @@ class Settings:
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
     max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
-    folds: int = 2  # held-out blocks: every recording cut into this many (heldout)
+    folds: int = 2  # held-out blocks: every recording cut into this many (heldout) ...
+    scored_folds: int = 1  # ... of which this many are held out in turn (1: one half-split)
     # Groups the selection coherence weighs the candidate's selection against: the groups the
     # search may select (None: all of the dataset's groups).
     reference_groups: tuple[str, ...] | None = None
@@ -86,7 +87,7 @@ def evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Scor
     """Score ``candidate`` on ``dataset``; a failure is a Score with ``failure`` set."""
     start = time.perf_counter()
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), single_blas_thread():  # skinny products: threads only contend
             warnings.simplefilter("ignore")  # convergence chatter; failures are caught below
             with np.errstate(all="ignore"):
                 score = _evaluate(candidate, dataset, settings)
@@ -172,7 +173,7 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
         model = _hmm(n_states, candidate, seg.model.random_state, settings)
         return model.set_params(n_restarts=1).fit(X, lengths, init_means=seg.rca.centers_)
 
-    held_out = heldout(seg.features, fit_hmm, settings.folds, seg.model.covariance)
+    held_out = heldout(seg.features, fit_hmm, settings.folds, seg.model.covariance, settings.scored_folds)
     metrics = qs.QSMetrics.compute(
         sequences,
         n_states,
@@ -215,7 +216,7 @@ class HeldOut:
     distinctness: float  # mean over the folds of qs.distinctness of the merge test
 
 
-def heldout(features: Features, fit_hmm, folds: int, covariance: str) -> HeldOut:
+def heldout(features: Features, fit_hmm, folds: int, covariance: str, scored: int | None = None) -> HeldOut:
     """Held-out likelihood gain and merge test of the states, on blocks of every recording.
 
     Every recording is cut into ``folds`` contiguous blocks, and held-out fold ``f`` holds block
@@ -224,9 +225,10 @@ def heldout(features: Features, fit_hmm, folds: int, covariance: str) -> HeldOut
     recording, and the gain measures whether the states generalise to unseen samples rather
     than whether whole recordings resemble each other: with few recordings (four wiping
     demonstrations) whole-recording folds scored every state count below one Gaussian
-    (docs/scorer.md). The blocks are a half-sampling scheme in the spirit of Celeux and
-    Durand (Comput. Stat. 2008). Per sample and per dimension, the gain compares feature sets
-    of different sizes.
+    (docs/scorer.md). Only the first ``scored`` folds are fitted and scored (all if None):
+    the search scores one, a deterministic half-split in the spirit of Celeux and Durand's
+    half-sampling (Comput. Stat. 2008), at half the cost of both. Per sample and per
+    dimension, the gain compares feature sets of different sizes.
 
     The merge test asks of each state and its nearest state (:func:`nearest_pairs`) whether
     the held-out blocks tell them apart: the pair is *separated* when merging their emissions
@@ -236,7 +238,7 @@ def heldout(features: Features, fit_hmm, folds: int, covariance: str) -> HeldOut
     """
     blocks = [np.array_split(sequence, folds) for sequence in features.sequences()]
     gain, n_values, distinct = 0.0, 0, []
-    for fold in range(folds):
+    for fold in range(folds if scored is None else scored):
         held = [(i + fold) % folds for i in range(len(blocks))]
         train = [b for parts, h in zip(blocks, held) for j, b in enumerate(parts) if j != h and len(b)]
         test = [parts[h] for parts, h in zip(blocks, held) if len(parts[h])]

@@ -124,6 +124,8 @@ def test_a_minimal_file_takes_every_default(folder):
         ('dataset = "data"\ngenome = 3\n', ["[genome] must be a table"]),
         ('dataset = "data"\n[landscape]\nsample = 0\n', ["[landscape] sample", "integer >= 1"]),
         ('dataset = "data"\n[genome]\nstates = [3, 20]\n', ["[genome] states", "exceeds the scorer's max_states 12"]),
+        ('dataset = "data"\n[scorer]\nscored_folds = 3\n', ["[scorer] scored_folds", "at most folds (2)", "got 3"]),
+        ('dataset = "data"\n[scorer]\nscored_folds = 0\n', ["[scorer] scored_folds", ">= 1"]),
         ('seed = 1\n', ["'dataset' is missing"]),
         ('dataset = "data"\nseed = \n', ["not valid TOML"]),
     ],

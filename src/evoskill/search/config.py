@@ -35,7 +35,8 @@ Every section is optional except ``dataset``::
     margin = 0.1
     min_dwell_s = 0.5
     max_states = 12
-    folds = 2
+    folds = 2                             # blocks per recording for the held-out scores
+    scored_folds = 1                      # how many are held out in turn (1: one half-split)
 
     [hmm]                                 # GaussianHMM keyword arguments (max_iter, n_restarts, ...)
     [rca]                                 # RCA keyword arguments (max_clusters, max_samples, ...)
@@ -82,7 +83,7 @@ SEARCH_KEYS = (
     "algorithm", "population", "generations", "time_limit", "stagnation", "prune", "keep_fraction", "cheap_max_iter",
 )
 GENOME_KEYS = ("groups", "states", "auto_states", "topologies", "drop_thresholds", "drop_modes", "covariances")
-SCORER_KEYS = ("weights", "level", "margin", "min_dwell_s", "max_states", "folds")
+SCORER_KEYS = ("weights", "level", "margin", "min_dwell_s", "max_states", "folds", "scored_folds")
 LANDSCAPE_KEYS = ("sample", "states")
 # Keyword arguments of the engines that the candidate or the run seed sets, and where.
 SET_BY_CANDIDATE = {
@@ -378,6 +379,12 @@ def _scorer(table: dict, where: str) -> tuple[dict, dict]:
         fields["max_states"] = _integer(table["max_states"], "[scorer] max_states", where, low=2)
     if "folds" in table:
         fields["folds"] = _integer(table["folds"], "[scorer] folds", where, low=2)
+    if "scored_folds" in table:
+        fields["scored_folds"] = _integer(table["scored_folds"], "[scorer] scored_folds", where, low=1)
+    folds = fields.get("folds", Settings.folds)
+    if fields.get("scored_folds", Settings.scored_folds) > folds:
+        raise SearchFileError(f"{where}: [scorer] scored_folds must be at most folds ({folds}), "
+                              f"got {fields['scored_folds']}")
     weights = table.get("weights", {})
     if not isinstance(weights, dict):
         raise SearchFileError(f"{where}: [scorer] weights must be a table of metric -> weight")

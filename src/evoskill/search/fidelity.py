@@ -1,7 +1,7 @@
 """Multi-fidelity evaluation: every new candidate is scored cheaply, only the promising ones fully.
 
 The cheap evaluation is ``fitness.evaluate`` with the HMM's Baum-Welch iterations cut to
-``[search] cheap_max_iter`` (in the segmentation fit and in the held-out folds alike), so it is
+``[search] cheap_max_iter`` (in the segmentation fit and in the held-out fold alike), so it is
 as pure as the full one. Within each generation's batch of new candidates, successive halving
 promotes to the full evaluation the best ``keep_fraction`` by cheap fitness, and every candidate
 whose cheap fitness beats the cheap fitness of the run's best so far; the others are pruned.

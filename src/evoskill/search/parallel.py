@@ -18,7 +18,6 @@ from dataclasses import replace
 
 from joblib.externals.loky import ProcessPoolExecutor
 from joblib.externals.loky.process_executor import BrokenProcessPool
-from threadpoolctl import threadpool_limits
 
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
@@ -30,12 +29,12 @@ HAND_OVER_TIMEOUT_S = 5  # an interrupted pool: waiting for queued tasks to reac
 
 
 def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
-    """``evaluate`` in a worker: one BLAS thread; a raise or a NaN fitness becomes a failed score."""
-    with threadpool_limits(1):
-        try:
-            score = evaluate(candidate, dataset, settings)
-        except Exception as error:  # a candidate that raises is a failed candidate, not a failed run
-            return Score(candidate, 0.0, {}, None, None, 0.0, f"{type(error).__name__}: {error}")
+    """``evaluate`` in a worker (one BLAS thread, as everywhere); a raise or a NaN fitness
+    becomes a failed score."""
+    try:
+        score = evaluate(candidate, dataset, settings)
+    except Exception as error:  # a candidate that raises is a failed candidate, not a failed run
+        return Score(candidate, 0.0, {}, None, None, 0.0, f"{type(error).__name__}: {error}")
     if not math.isfinite(score.fitness):
         return replace(score, fitness=0.0, failure=score.failure or "fitness is not finite")
     return score
