@@ -78,7 +78,8 @@ def tiny_run(tmp_path_factory) -> Path:
 def robonaut_run(tmp_path_factory):
     """(run folder, its `run --json` summary): a short GA on four recordings of builtin:robonaut
     over the groups AF, SF, SM, T (the informative ones are SF, SM and T), 3-5 states, symmetric.
-    Four generations: with three the GA had not reached SF+SM+T, the top of its 45-candidate grid."""
+    Five generations: with four (evoskill 0.3.0; three before) the GA had not reached SF+SM+T,
+    the top of its 45-candidate grid."""
     import contextlib
     import io
     import json
@@ -88,7 +89,7 @@ def robonaut_run(tmp_path_factory):
     from evoskill.cli import main
 
     root = tmp_path_factory.mktemp("robonaut-run")
-    search = write_search(root, population=8, generations=4)
+    search = write_search(root, population=8, generations=5)
     search.write_text(search.read_text().replace("states = [3, 4]", "states = [3, 5]")
                       .replace('topologies = ["ergodic", "left-right"]', 'topologies = ["symmetric"]'))
     out = io.StringIO()

@@ -1,9 +1,11 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
-from evoskill.fitness import Candidate, Settings, candidate_seed, evaluate, gaussian_loglik, heldout
+from evoskill.fitness import Candidate, Settings, candidate_seed, distinctness, evaluate, gaussian_loglik, heldout_gain
 from evoskill.preprocess import Features
 from evoskill.hmm import GaussianHMM
 
@@ -134,14 +136,9 @@ def test_several_starts_find_a_better_segmentation_than_one(wiping):
 
 
 class _RecordingFit:
-    """A stand-in for the HMM fit of heldout: remembers what it trained on, scores 0, and its
-    two states merge at no cost."""
+    """A stand-in for the HMM fit of heldout_gain: remembers what it trained on, scores 0."""
 
     min_covar = 1e-3
-    n_states = 2
-    covariance = "diag"
-    means_ = np.array([[0.0], [1.0]])
-    covars_ = np.ones((2, 1))
 
     def __init__(self):
         self.trained = []
@@ -153,12 +150,6 @@ class _RecordingFit:
     def score(self, X, lengths):
         return 0.0
 
-    def predict_proba(self, X, lengths):
-        return np.full((len(X), 2), 0.5)
-
-    def score_merged(self, X, lengths, pairs, occupancy):
-        return np.zeros(len(pairs))
-
 
 @pytest.mark.parametrize("lengths, folds", [([10, 11, 12], 2), ([9, 14, 7, 12], 3), ([20], 2)])
 def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_out_once(lengths, folds):
@@ -166,7 +157,7 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
     X = np.concatenate([1000 * i + np.arange(n, dtype=float) for i, n in enumerate(lengths)])[:, None]
     features = Features(X, np.array(lengths), [f"r{i}" for i in range(len(lengths))], None, None)
     fit = _RecordingFit()
-    result = heldout(features, fit, folds, "diag")
+    gain = heldout_gain(features, fit, folds, "diag")
     assert len(fit.trained) == folds
     held_out = []
     for X_train, train_lengths in fit.trained:
@@ -181,8 +172,7 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
     for X_train, _ in fit.trained:
         X_test = X[~np.isin(X[:, 0], X_train[:, 0])]
         expected -= gaussian_loglik(X_train, X_test, "diag", 1e-3)
-    assert result.gain == pytest.approx(expected / X.size)
-    assert result.distinctness == 0.5  # the two states merge at no cost: one distinct state
+    assert gain == pytest.approx(expected / X.size)
 
 
 @pytest.mark.parametrize("pattern, expected", [([0, 1, 2], 1.0), ([0, 1, 0], 2 / 3)])
@@ -192,16 +182,12 @@ def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(
     rng = np.random.default_rng(0)
     means = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
     sequences = [means[np.repeat(pattern, rng.integers(40, 60, size=3))] for _ in range(6)]
-    sequences = [s + 0.5 * rng.standard_normal(s.shape) for s in sequences]
-    features = Features(np.vstack(sequences), np.array([len(s) for s in sequences]),
-                        [f"r{i}" for i in range(6)], None, None)
-
-    def fit(X, lengths):
-        return GaussianHMM(3, topology="left-right", max_iter=30, random_state=0).fit(X, lengths)
-
-    result = heldout(features, fit, 2, "diag")
-    assert result.distinctness == pytest.approx(expected)
-    assert result.gain > 0.5
+    X = np.vstack([s + 0.5 * rng.standard_normal(s.shape) for s in sequences])
+    lengths = np.array([len(s) for s in sequences])
+    model = GaussianHMM(3, topology="left-right", max_iter=30, random_state=0).fit(X, lengths)
+    fitted = SimpleNamespace(features=Features(X, lengths, [f"r{i}" for i in range(6)], None, None),
+                             model=model, occupancy=model.predict_proba(X, lengths).sum(axis=0))
+    assert distinctness(fitted) == pytest.approx(expected)
 
 
 def test_scored_folds_fits_and_scores_the_first_folds_only():
@@ -209,9 +195,9 @@ def test_scored_folds_fits_and_scores_the_first_folds_only():
     X = np.concatenate([1000 * i + np.arange(n, dtype=float) for i, n in enumerate(lengths)])[:, None]
     features = Features(X, np.array(lengths), [f"r{i}" for i in range(len(lengths))], None, None)
     one, every = _RecordingFit(), _RecordingFit()
-    first = heldout(features, one, 2, "diag", scored=1)
-    heldout(features, every, 2, "diag")
+    first = heldout_gain(features, one, 2, "diag", scored=1)
+    heldout_gain(features, every, 2, "diag")
     assert len(one.trained) == 1
     np.testing.assert_array_equal(one.trained[0][0], every.trained[0][0])  # the same first fold
     X_test = X[~np.isin(X[:, 0], one.trained[0][0][:, 0])]
-    assert first.gain == pytest.approx(-gaussian_loglik(one.trained[0][0], X_test, "diag", 1e-3) / X_test.size)
+    assert first == pytest.approx(-gaussian_loglik(one.trained[0][0], X_test, "diag", 1e-3) / X_test.size)

@@ -35,7 +35,7 @@ def test_run_json_is_the_final_summary(robonaut_run):
     body, _ = RunFolder(run).checkpoint()
     assert summary["run"] == str(run) and summary["state"] == "finished" and summary["finished"] == "generations"
     assert summary["stopped"] is None and summary["exported"] == str(run / "best")
-    assert summary["generations"] == summary["generations_planned"] == 4
+    assert summary["generations"] == summary["generations_planned"] == 5
     assert summary["best"]["key"] == body["best"]["key"] and summary["best"]["fitness"] == body["best"]["fitness"]
     assert summary["evaluations"] == len(RunFolder(run).evaluations())
     assert set(summary["best"]["metrics"]) >= {"symmetry", "selection_coherence"}

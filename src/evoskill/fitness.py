@@ -112,6 +112,7 @@ class Segmentation:
     model: GaussianHMM
     states: np.ndarray  # Viterbi emission states, concatenated like features.X
     indeterminate: np.ndarray  # samples whose posterior is indeterminate
+    occupancy: np.ndarray  # expected samples per state (the posteriors summed)
 
 
 class Degenerate(Exception):
@@ -144,7 +145,7 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     path = model.predict(features.X, features.lengths)
     gamma = model.predict_proba(features.X, features.lengths)
     states, indeterminate = qs.harden_posteriors(gamma, path, settings.level, settings.margin)
-    return Segmentation(features, pipeline, rca, model, states, indeterminate)
+    return Segmentation(features, pipeline, rca, model, states, indeterminate, gamma.sum(axis=0))
 
 
 def _hmm(n_states: int, candidate: Candidate, seed: int, settings: Settings) -> GaussianHMM:
@@ -173,15 +174,15 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
         model = _hmm(n_states, candidate, seg.model.random_state, settings)
         return model.set_params(n_restarts=1).fit(X, lengths, init_means=seg.rca.centers_)
 
-    held_out = heldout(seg.features, fit_hmm, settings.folds, seg.model.covariance, settings.scored_folds)
     metrics = qs.QSMetrics.compute(
         sequences,
         n_states,
         min_dwell=min_dwell_samples(dataset, settings),
         indeterminate_masks=qs.split(seg.indeterminate, lengths),
-        likelihood_gain=held_out.gain,
+        likelihood_gain=heldout_gain(seg.features, fit_hmm, settings.folds, seg.model.covariance,
+                                     settings.scored_folds),
     ).as_dict()
-    metrics["distinctness"] = held_out.distinctness
+    metrics["distinctness"] = distinctness(seg)
     gains = reference_gains(seg.states, candidate, dataset, settings)
     metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
@@ -202,22 +203,8 @@ def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, 
     return qs.group_gains(states, features.X, {name: slice(a, b) for name, a, b in zip(names, bounds, bounds[1:])})
 
 
-# The merge test's threshold, nats per sample of the two states. Merging two Gaussians of equal
-# variance whose means lie delta standard deviations apart costs 1/2 log(1 + delta^2 / 4) per
-# sample: 0.11 at delta = 1. States closer than about one standard deviation count as one.
-MERGE_COST = 0.1
-
-
-@dataclass(frozen=True)
-class HeldOut:
-    """What the held-out blocks say about a candidate's states (:func:`heldout`)."""
-
-    gain: float  # log-likelihood gain of the HMM over one Gaussian, nats per held-out value
-    distinctness: float  # mean over the folds of qs.distinctness of the merge test
-
-
-def heldout(features: Features, fit_hmm, folds: int, covariance: str, scored: int | None = None) -> HeldOut:
-    """Held-out likelihood gain and merge test of the states, on blocks of every recording.
+def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, scored: int | None = None) -> float:
+    """Held-out log-likelihood gain of the HMM over one Gaussian, nats per sample per dimension.
 
     Every recording is cut into ``folds`` contiguous blocks, and held-out fold ``f`` holds block
     ``(i + f) mod folds`` of recording ``i``: each fold is scored by an HMM and a single
@@ -229,32 +216,41 @@ def heldout(features: Features, fit_hmm, folds: int, covariance: str, scored: in
     the search scores one, a deterministic half-split in the spirit of Celeux and Durand's
     half-sampling (Comput. Stat. 2008), at half the cost of both. Per sample and per
     dimension, the gain compares feature sets of different sizes.
-
-    The merge test asks of each state and its nearest state (:func:`nearest_pairs`) whether
-    the held-out blocks tell them apart: the pair is *separated* when merging their emissions
-    (``GaussianHMM.score_merged``) costs more than ``MERGE_COST`` nats of held-out
-    log-likelihood per held-out sample of the two states (their share by training occupancy).
-    States that are not separated count as one (``qs.distinctness``).
     """
     blocks = [np.array_split(sequence, folds) for sequence in features.sequences()]
-    gain, n_values, distinct = 0.0, 0, []
+    gain, n_values = 0.0, 0
     for fold in range(folds if scored is None else scored):
         held = [(i + fold) % folds for i in range(len(blocks))]
         train = [b for parts, h in zip(blocks, held) for j, b in enumerate(parts) if j != h and len(b)]
         test = [parts[h] for parts, h in zip(blocks, held) if len(parts[h])]
         X_train, X_test = np.concatenate(train), np.concatenate(test)
-        train_lengths, test_lengths = [len(s) for s in train], [len(s) for s in test]
-        model = fit_hmm(X_train, train_lengths)
-        hmm_loglik = model.score(X_test, test_lengths)
+        model = fit_hmm(X_train, [len(s) for s in train])
+        hmm_loglik = model.score(X_test, [len(s) for s in test])
         gain += hmm_loglik - gaussian_loglik(X_train, X_test, covariance, model.min_covar)
         n_values += X_test.size
-        pairs = nearest_pairs(model)
-        occupancy = model.predict_proba(X_train, train_lengths).sum(axis=0)
-        merged = model.score_merged(X_test, test_lengths, pairs, occupancy)
-        pair_samples = occupancy[pairs].sum(axis=1) / occupancy.sum() * len(X_test)
-        separated = hmm_loglik - merged > MERGE_COST * pair_samples
-        distinct.append(qs.distinctness(model.n_states, pairs, separated))
-    return HeldOut(gain / n_values, float(np.mean(distinct)))
+    return gain / n_values
+
+
+# The merge test's threshold, nats per sample of the two states. Merging two Gaussians of equal
+# variance whose means lie delta standard deviations apart costs 1/2 log(1 + delta^2 / 4) per
+# sample: 0.11 at delta = 1. States closer than about one standard deviation count as one.
+MERGE_COST = 0.1
+
+
+def distinctness(seg: Segmentation) -> float:
+    """The merge test of the fitted states: ``qs.distinctness`` of each state and its nearest.
+
+    A pair (:func:`nearest_pairs`) is *separated* when merging its emissions
+    (``GaussianHMM.score_merged``) costs more than ``MERGE_COST`` nats of log-likelihood per
+    sample of the two states. The test is an effect size on all the data, not a held-out
+    comparison: on a single held-out half, a real sensor's drift made two clearly different
+    states of the wiping data look alike (docs/scorer.md).
+    """
+    X, lengths, occupancy = seg.features.X, seg.features.lengths, seg.occupancy
+    pairs = nearest_pairs(seg.model)
+    merged = seg.model.score_merged(X, lengths, pairs, occupancy)
+    separated = seg.model.score(X, lengths) - merged > MERGE_COST * occupancy[pairs].sum(axis=1)
+    return qs.distinctness(seg.model.n_states, pairs, separated)
 
 
 def nearest_pairs(model: GaussianHMM) -> np.ndarray:
