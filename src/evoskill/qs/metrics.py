@@ -150,12 +150,12 @@ def occupancy(sequences, n_states) -> float:
 def distinctness(n_states, pairs, separated) -> float:
     """Fraction of the declared states that the data can tell apart: a merge test.
 
-    ``pairs`` (P, 2) are the pairs of states tested and ``separated`` (P,) whether the
-    held-out data tell the two apart (merging their emissions lowers the held-out
-    likelihood).  Pairs not separated join their states; the count of the joined groups
-    (connected components) over ``n_states`` is the score.  A left-right chain that walks
-    through one qualitative state twice, as two positions with the same emission, scores
-    below 1; states split from one another only by noise too.
+    ``pairs`` (P, 2) are the pairs of states tested and ``separated`` (P,) whether the data
+    tell the two apart (the evaluation's test: merging their emissions costs likelihood, see
+    ``evoskill.fitness.distinctness``).  Pairs not separated join their states; the count of
+    the joined groups (connected components) over ``n_states`` is the score.  A left-right
+    chain that walks through one qualitative state twice, as two positions with the same
+    emission, scores below 1; so do states split from one another only by noise.
     """
     n_states = check_n_states(n_states)
     pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
