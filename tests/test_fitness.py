@@ -6,8 +6,8 @@ from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
 from evoskill.fitness import Candidate, Settings, candidate_seed, distinctness, evaluate, gaussian_loglik, heldout_gain
-from evoskill.preprocess import Features
 from evoskill.hmm import GaussianHMM
+from evoskill.preprocess import Features
 
 INFORMATIVE = ("SF", "SM", "T")
 
@@ -186,7 +186,8 @@ def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(
     lengths = np.array([len(s) for s in sequences])
     model = GaussianHMM(3, topology="left-right", max_iter=30, random_state=0).fit(X, lengths)
     fitted = SimpleNamespace(features=Features(X, lengths, [f"r{i}" for i in range(6)], None, None),
-                             model=model, occupancy=model.predict_proba(X, lengths).sum(axis=0))
+                             model=model, occupancy=model.predict_proba(X, lengths).sum(axis=0),
+                             loglik=model.score(X, lengths))
     assert distinctness(fitted) == pytest.approx(expected)
 
 

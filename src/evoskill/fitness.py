@@ -113,6 +113,7 @@ class Segmentation:
     states: np.ndarray  # Viterbi emission states, concatenated like features.X
     indeterminate: np.ndarray  # samples whose posterior is indeterminate
     occupancy: np.ndarray  # expected samples per state (the posteriors summed)
+    loglik: float  # the fitted model's log-likelihood of features.X
 
 
 class Degenerate(Exception):
@@ -143,9 +144,9 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     model = _hmm(n_states, candidate, seed, settings)
     model.fit(features.X, features.lengths, init_means=rca.centers_)
     path = model.predict(features.X, features.lengths)
-    gamma = model.predict_proba(features.X, features.lengths)
+    loglik, gamma = model.score_samples(features.X, features.lengths)
     states, indeterminate = qs.harden_posteriors(gamma, path, settings.level, settings.margin)
-    return Segmentation(features, pipeline, rca, model, states, indeterminate, gamma.sum(axis=0))
+    return Segmentation(features, pipeline, rca, model, states, indeterminate, gamma.sum(axis=0), loglik)
 
 
 def _hmm(n_states: int, candidate: Candidate, seed: int, settings: Settings) -> GaussianHMM:
@@ -249,7 +250,7 @@ def distinctness(seg: Segmentation) -> float:
     X, lengths, occupancy = seg.features.X, seg.features.lengths, seg.occupancy
     pairs = nearest_pairs(seg.model)
     merged = seg.model.score_merged(X, lengths, pairs, occupancy)
-    separated = seg.model.score(X, lengths) - merged > MERGE_COST * occupancy[pairs].sum(axis=1)
+    separated = seg.loglik - merged > MERGE_COST * occupancy[pairs].sum(axis=1)
     return qs.distinctness(seg.model.n_states, pairs, separated)
 
 
