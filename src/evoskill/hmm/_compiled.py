@@ -190,18 +190,20 @@ def _scaled_backward(b, a, n, alpha, gamma, counts):
 
 
 @_jit
-def _exp_lane(log_b, k, s, n, b):
-    H = b.shape[1]
+def _gather_lane(values, k, s, n, lane):
+    """lane[:n] = values[:n, k, s]: one lane of a time-major array, contiguous."""
+    H = lane.shape[1]
     for t in range(n):
         for j in range(H):
-            b[t, j] = np.exp(log_b[t, k, s, j])
+            lane[t, j] = values[t, k, s, j]
 
 
 @_jit
-def forward_backward(log_b, startprob, transmat, lengths, gamma, xi_sum, loglik):
+def forward_backward(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
     """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
 
-    Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
+    ``b_all`` is ``exp(log_b)``, which numpy computes several times faster than a scalar
+    loop.  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
     ``lengths`` (S,) are the true sequence lengths.
     """
     Tp, K, S, H = log_b.shape
@@ -218,7 +220,7 @@ def forward_backward(log_b, startprob, transmat, lengths, gamma, xi_sum, loglik)
         counts[:] = 0.0
         for s in range(S):
             n = lengths[s]
-            _exp_lane(log_b, k, s, n, b)
+            _gather_lane(b_all, k, s, n, b)
             ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
             if not failed:
                 failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts)
@@ -237,8 +239,8 @@ def forward_backward(log_b, startprob, transmat, lengths, gamma, xi_sum, loglik)
 
 
 @_jit
-def loglikelihood(log_b, startprob, transmat, lengths, loglik):
-    """Forward log-likelihood (K, S) of every lane into ``loglik``."""
+def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
+    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``)."""
     Tp, K, S, H = log_b.shape
     b = np.empty((Tp, H))
     alpha = np.empty((Tp, H))
@@ -248,7 +250,7 @@ def loglikelihood(log_b, startprob, transmat, lengths, loglik):
         log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
         for s in range(S):
             n = lengths[s]
-            _exp_lane(log_b, k, s, n, b)
+            _gather_lane(b_all, k, s, n, b)
             ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
             if failed:
                 for t in range(n):
