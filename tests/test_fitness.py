@@ -36,7 +36,8 @@ def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):
     assert 0.0 < first.fitness <= 1.0
     assert set(first.metrics) == {
         "transition_sparsity", "symmetry", "determinacy", "likelihood", "consistency",
-        "recording_independence", "occupancy", "selection_coherence", "distinctness",
+        "recording_independence", "occupancy", "common_start", "selection_coherence",
+        "distinctness",
     }
     assert all(0.0 <= v <= 1.0 for v in first.metrics.values())
     assert first.n_states == 6 and first.n_clusters >= 1 and first.seconds > 0

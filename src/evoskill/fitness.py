@@ -34,6 +34,7 @@ DEFAULT_WEIGHTS = {
     "consistency": 1.0,
     "recording_independence": 1.0,
     "occupancy": 1.0,
+    "common_start": 1.0,
     "selection_coherence": 1.0,
     "distinctness": 1.0,
 }

@@ -120,6 +120,32 @@ def test_edit_distance_classics(a, b, distance):
     assert qs.edit_distance([ord(c) for c in a], [ord(c) for c in b]) == distance
 
 
+# --- common start ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("sequences, expected", [
+    ([[0, 0, 1, 1], [0, 0, 2, 2], [0, 1, 1, 1]], 1.0),  # every repetition begins in state 0
+    ([[0, 0, 1, 1], [1, 1, 0, 0], [2, 2, 0, 0], [0, 0, 2, 2]], 0.5),  # two of four begin in 0
+    ([[2, 1, 1]], 1.0),                                   # one sequence
+])
+def test_common_start_is_the_share_beginning_in_the_most_common_state(sequences, expected):
+    assert qs.common_start(sequences, 1) == pytest.approx(expected)
+
+
+def test_common_start_ignores_a_short_first_run():
+    # A one-sample flicker into state 2 is filtered out with min_dwell 2: both begin in 0.
+    assert qs.common_start([[2, 0, 0, 0, 1, 1], [0, 0, 0, 1, 1]], 2) == 1.0
+    assert qs.common_start([[2, 0, 0, 0, 1, 1], [0, 0, 0, 1, 1]], 1) == 0.5
+
+
+def test_a_signal_at_random_phase_rarely_starts_in_common():
+    # A sine cut into 4 states by quadrant, each recording at its own random phase.
+    rng = np.random.default_rng(0)
+    t = np.arange(400)
+    sequences = [((np.floor((2 * np.pi * t / 50 + rng.uniform(0, 2 * np.pi)) / (np.pi / 2))) % 4).astype(int)
+                 for _ in range(12)]
+    assert qs.common_start(sequences, 3) < 0.5
+
+
 # --- determinacy, likelihood, recording independence, occupancy ----------------------------
 
 def test_determinacy_is_one_minus_the_pooled_indeterminate_fraction():

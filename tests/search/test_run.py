@@ -166,7 +166,7 @@ def test_failing_and_nan_candidates_are_recorded_and_the_search_goes_on(folder, 
     real = parallel.evaluate
 
     def flaky(candidate, dataset, settings):
-        if candidate.groups == ("AF",):
+        if "AF" in candidate.groups and "T" not in candidate.groups:
             raise RuntimeError("boom")
         if "T" in candidate.groups:
             return Score(candidate, float("nan"), {}, None, None, 0.0)
@@ -177,7 +177,8 @@ def test_failing_and_nan_candidates_are_recorded_and_the_search_goes_on(folder, 
     assert main(["run", str(folder / "small.toml"), "--out", str(out), "--generations", "6", "--quiet"]) == 0
     evaluations = read_csv(out / "evaluations.csv")
     failures = {e["groups"]: e["failure"] for e in evaluations if e["failure"]}
-    assert failures.get("AF") == "RuntimeError: boom"
+    booms = {g for g in failures if "AF" in g.split("+") and "T" not in g.split("+")}
+    assert booms and all(failures[g] == "RuntimeError: boom" for g in booms)
     assert any("T" in g and f == "fitness is not finite" for g, f in failures.items())
     assert all(float(e["fitness"]) == 0.0 for e in evaluations if e["failure"])
     generations = read_csv(out / "generations.csv")

@@ -4,14 +4,14 @@ Knows nothing of genomes, runs or models: it takes memberships, posteriors and s
 """
 
 from .explained import group_gains, selection_coherence
-from .metrics import (FLOOR, QSMetrics, combine, consistency, degenerate_reason, determinacy,
-                      distinctness, edit_distance, likelihood_gain_score, n_visited,
+from .metrics import (FLOOR, QSMetrics, combine, common_start, consistency, degenerate_reason,
+                      determinacy, distinctness, edit_distance, likelihood_gain_score, n_visited,
                       occupancy, recording_independence, symmetry, transition_sparsity)
 from .sequences import (collapse, dwell_times, filter_short_runs, harden_memberships,
                         harden_posteriors, runs, split, transition_matrix, transition_points)
 
 __all__ = [
-    "FLOOR", "QSMetrics", "collapse", "combine", "consistency", "degenerate_reason",
+    "FLOOR", "QSMetrics", "collapse", "combine", "common_start", "consistency", "degenerate_reason",
     "determinacy", "distinctness", "dwell_times", "edit_distance", "filter_short_runs", "group_gains",
     "harden_memberships", "harden_posteriors", "likelihood_gain_score", "n_visited",
     "occupancy", "recording_independence", "runs", "selection_coherence", "split", "symmetry",

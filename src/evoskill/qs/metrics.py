@@ -121,6 +121,19 @@ def consistency(sequences, min_dwell) -> float:
     return float(np.clip((weight @ similarity @ weight - n) / (n * (n - 1)), 0.0, 1.0))
 
 
+def common_start(sequences, min_dwell) -> float:
+    """Share of the sequences that begin in the most common first state.
+
+    First states are taken from the visit sequences after :func:`filter_short_runs` with
+    ``min_dwell``.  Demonstrations of one skill begin from one situation (a rest pose, the
+    tool at its start): every Robonaut, wiping and all but one mocap6 recording begin with
+    the same labelled state.  An unrelated periodic or drifting signal begins at a random
+    phase, and scores about ``1 / states`` (docs/scorer.md).  One sequence gives 1.
+    """
+    firsts = [int(v[0]) for v in _filtered_visits(sequences, min_dwell)]
+    return Counter(firsts).most_common(1)[0][1] / len(firsts)
+
+
 def recording_independence(sequences) -> float:
     """``1 - NMI(state, sequence id)`` over all samples (arithmetic-mean normalisation).
 
@@ -207,6 +220,7 @@ class QSMetrics:
     consistency: float
     recording_independence: float
     occupancy: float
+    common_start: float
 
     @classmethod
     def compute(cls, sequences, n_states, *, min_dwell, indeterminate_masks, likelihood_gain):
@@ -219,6 +233,7 @@ class QSMetrics:
             consistency=consistency(sequences, min_dwell),
             recording_independence=recording_independence(sequences),
             occupancy=occupancy(sequences, n_states),
+            common_start=common_start(sequences, min_dwell),
         )
 
     def as_dict(self) -> dict[str, float]:

@@ -77,7 +77,16 @@ class GenomeCodec:
         return genome
 
     def random(self, rng: np.random.Generator) -> Genome:
-        return self.repair([int(rng.integers(n)) for n in self.sizes], rng)
+        """A random genome: the number of groups uniform in 1..n_groups, then which ones.
+
+        Independent bits would make most subsets hold about half the groups (a binomial
+        count), and the one-group subsets that often carry a skill would be rare in a first
+        population: with 7 groups, 1 genome in 18 against 1 in 7 here. The other genes are
+        uniform over their options.
+        """
+        mask = np.zeros(self.n_groups, dtype=int)
+        mask[rng.choice(self.n_groups, int(rng.integers(1, self.n_groups + 1)), replace=False)] = 1
+        return tuple(mask.tolist()) + tuple(int(rng.integers(n)) for n in self.sizes[self.n_groups:])
 
     def repair(self, genome: Sequence[int], rng: np.random.Generator) -> Genome:
         """An empty mask gets one group, chosen at random: every candidate selects a group."""
