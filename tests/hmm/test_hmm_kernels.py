@@ -53,6 +53,27 @@ def test_scaled_recursion_equals_log_space_with_padding(seed):
     np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-10, atol=1e-12)
 
 
+
+def test_steps_far_below_1e_200_keep_full_precision_in_the_scaled_recursion():
+    """A step where every reachable state is 600 nats (a factor 1e-261) worse than the best
+    one: above UNDERFLOW the scaled recursion keeps every digit of the exact result."""
+    T, H = 30, 3
+    transmat = np.array([[[0.9, 0.1, 0.0], [0.0, 0.9, 0.1], [0.0, 0.0, 1.0]]])
+    startprob = np.array([[1.0, 0.0, 0.0]])
+    log_b = np.random.default_rng(1).normal(scale=0.5, size=(T, 1, 1, H))
+    log_b[:3, 0, 0, 1:] = -2000.0  # the chain stays in its first state for three steps,
+    log_b[3, 0, 0] = [-600.0, -600.0, 0.0]  # then fits only the state it cannot reach yet
+    log_b -= log_b.max(axis=-1, keepdims=True)
+    valid_pair = np.ones((T - 1, 1), dtype=bool)
+    post = kernels.forward_backward(log_b, startprob, transmat, np.array([T]))
+    loglik, gamma, xi = exact(log_b, startprob, transmat, np.array([T]), valid_pair)
+    assert loglik[0, 0] < -600.0
+    np.testing.assert_allclose(post.loglik, loglik, rtol=1e-12)
+    np.testing.assert_allclose(kernels.loglikelihood(log_b, startprob, transmat, np.array([T])),
+                               loglik, rtol=1e-12)
+    np.testing.assert_allclose(post.gamma, gamma, atol=1e-12)
+    np.testing.assert_allclose(post.xi_sum, xi, rtol=1e-10, atol=1e-12)
+
 def test_lane_that_underflows_falls_back_to_exact_log_space():
     """A left-right lane whose only allowed state is ~3000 nats worse than the best one."""
     T, H = 30, 3

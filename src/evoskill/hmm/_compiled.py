@@ -23,7 +23,7 @@ if "numba" not in sys.modules:  # numba reads its thread count once, at import
 import numba
 import numpy as np
 
-UNDERFLOW = 1e-200  # the threshold of evoskill.hmm.kernels (this module must not import it)
+UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
 
 
 def _jit(function):
@@ -141,7 +141,7 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
         for j in range(H):
             alpha[t, j] *= inverse
         mass *= total
-        if mass < 1e-100:  # far above underflow, as every factor is above UNDERFLOW
+        if mass < 1e-20:  # mass * factor stays above 1e-300, as every factor is above UNDERFLOW
             loglik += np.log(mass)
             mass = 1.0
     return loglik + np.log(mass), False
