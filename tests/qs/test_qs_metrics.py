@@ -141,8 +141,9 @@ def test_a_signal_at_random_phase_rarely_starts_in_common():
     # A sine cut into 4 states by quadrant, each recording at its own random phase.
     rng = np.random.default_rng(0)
     t = np.arange(400)
-    sequences = [((np.floor((2 * np.pi * t / 50 + rng.uniform(0, 2 * np.pi)) / (np.pi / 2))) % 4).astype(int)
-                 for _ in range(12)]
+    phases = rng.uniform(0, 2 * np.pi, size=12)
+    sequences = [(np.floor((2 * np.pi * t / 50 + phase) / (np.pi / 2)) % 4).astype(int)
+                 for phase in phases]
     assert qs.common_start(sequences, 3) < 0.5
 
 

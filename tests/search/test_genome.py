@@ -27,6 +27,14 @@ def test_random_genomes_fit_the_space_and_select_a_group():
     assert {g[4] for g in genomes} == set(range(5)) and {g[5] for g in genomes} == {0, 1, 2}
 
 
+
+def test_random_genomes_draw_every_subset_size_alike():
+    rng = np.random.default_rng(1)
+    sizes = np.array([sum(CODEC.random(rng)[:4]) for _ in range(4000)])
+    shares = np.bincount(sizes, minlength=5)[1:] / sizes.size
+    # uniform over 1..4 groups; independent bits would give 4/15, 6/15, 4/15, 1/15
+    np.testing.assert_allclose(shares, 0.25, atol=0.03)
+
 def test_check_refuses_genomes_outside_the_space():
     for bad in [(1, 0, 0, 0, 5, 0, 0, 0), (0, 0, 0, 0, 1, 0, 0, 0), (1, 0, 0, 1, 0), (1, 0, 0, 0, 0, 0, 0, -1)]:
         with pytest.raises(ValueError):

@@ -41,8 +41,8 @@ TINY = np.finfo(float).tiny
 # A rescaling factor below this means the scaled recursion may have lost precision. Above it,
 # the largest entry of the scaled vector (at least factor / H) is a normal double with full
 # precision, and entries that are subnormal weigh less than 1e-26 of the sum.  Bad candidates
-# (a left-right or symmetric chain that cannot follow the data) fall below 1e-200 often: there
-# the exact log-space lanes cost 60 % of an evaluation.
+# (a left-right or symmetric chain that cannot follow the data) fall below 1e-200 often, and
+# with a threshold there the exact log-space lanes took 60 % of such an evaluation.
 UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
 

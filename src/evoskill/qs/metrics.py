@@ -127,8 +127,8 @@ def common_start(sequences, min_dwell) -> float:
     First states are taken from the visit sequences after :func:`filter_short_runs` with
     ``min_dwell``.  Demonstrations of one skill begin from one situation (a rest pose, the
     tool at its start): every Robonaut, wiping and all but one mocap6 recording begin with
-    the same labelled state.  An unrelated periodic or drifting signal begins at a random
-    phase, and scores about ``1 / states`` (docs/scorer.md).  One sequence gives 1.
+    the same labelled state.  An unrelated periodic signal begins at a random phase, and
+    with many recordings scores near ``1 / states`` (docs/scorer.md).  One sequence gives 1.
     """
     firsts = [int(v[0]) for v in _filtered_visits(sequences, min_dwell)]
     return Counter(firsts).most_common(1)[0][1] / len(firsts)

@@ -85,8 +85,10 @@ class GenomeCodec:
         uniform over their options.
         """
         mask = np.zeros(self.n_groups, dtype=int)
-        mask[rng.choice(self.n_groups, int(rng.integers(1, self.n_groups + 1)), replace=False)] = 1
-        return tuple(mask.tolist()) + tuple(int(rng.integers(n)) for n in self.sizes[self.n_groups:])
+        size = int(rng.integers(1, self.n_groups + 1))
+        mask[rng.choice(self.n_groups, size, replace=False)] = 1
+        others = tuple(int(rng.integers(n)) for n in self.sizes[self.n_groups:])
+        return tuple(mask.tolist()) + others
 
     def repair(self, genome: Sequence[int], rng: np.random.Generator) -> Genome:
         """An empty mask gets one group, chosen at random: every candidate selects a group."""
