@@ -62,3 +62,31 @@ def test_a_batch_cut_short_stops_its_workers_and_the_process_exits():
                           timeout=HANG_GUARD_S)
     assert done.returncode == 0 and done.stdout == "interrupted None\n", done.stderr
     assert "Traceback" not in done.stderr and "Exception" not in done.stderr, done.stderr
+
+
+STOPPED_WHILE_WORKERS_START = """
+import os, signal, sys
+sys.path.insert(0, sys.argv[1])
+from search_helpers import small_robonaut
+from evoskill.fitness import Candidate, Settings
+from evoskill.search.parallel import Evaluator
+from evoskill.search.signals import Stopped, StopSignals
+
+candidates = [Candidate(g, n_states=3, topology="ergodic") for g in [("SF",), ("SM",), ("T",), ("AF",)] * 2]
+try:
+    with StopSignals() as signals, Evaluator(small_robonaut(), Settings(), workers=2, stop=signals) as evaluator:
+        os.kill(os.getpid(), signal.SIGTERM)  # the workers are still starting
+        evaluator.map(candidates)
+except Stopped as stop:
+    print("stopped", stop, evaluator._pool)
+"""
+
+
+def test_a_stop_signal_while_the_workers_start_stops_the_batch_and_the_process_exits():
+    """A stop raised from the signal handler inside loky's start-up once cut a worker's pickle
+    short and left the other waiting forever; the stop now comes from the evaluator's own wait."""
+    tests = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", STOPPED_WHILE_WORKERS_START, str(tests)], capture_output=True,
+                          text=True, timeout=HANG_GUARD_S)
+    assert done.returncode == 0 and done.stdout == "stopped SIGTERM None\n", done.stderr
+    assert "Traceback" not in done.stderr, done.stderr

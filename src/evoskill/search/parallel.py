@@ -5,6 +5,9 @@ dataset and settings (the full ones, and the cheap ones of a pruning search) rea
 once, when it starts (a loky initializer, or a Dask broadcast); a task carries only its
 candidate and which of the settings to use. ``evaluate`` is pure, so the scores do not
 depend on the backend or the number of workers; they come back in the candidates' order.
+
+A search's stop signals (evoskill.search.signals) are checked while the main process waits
+for results, at least every ``POLL_S``; an evaluation in the main process is cut short at once.
 """
 
 from __future__ import annotations
@@ -22,10 +25,12 @@ from joblib.externals.loky.process_executor import BrokenProcessPool
 from evoskill.data import Dataset
 from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Score, Settings, evaluate
+from evoskill.search.signals import StopSignals
 
 Progress = Callable[[int, int, Score], None]  # (done, total, the score just made)
 CONNECT_TIMEOUT_S = 30  # waiting for a Dask scheduler
 HAND_OVER_TIMEOUT_S = 5  # an interrupted pool: waiting for queued tasks to reach a worker
+POLL_S = 0.1  # waiting for results: how often a stop request is looked at
 
 
 def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -59,16 +64,19 @@ def _evaluate_installed(candidate: Candidate, cheap: bool) -> Score:
 class Evaluator:
     """Evaluates batches of candidates on one dataset; open it once per run (``with``).
 
-    ``cheap`` are the settings of the cheap evaluation (evoskill.search.fidelity), if the run prunes.
+    ``cheap`` are the settings of the cheap evaluation (evoskill.search.fidelity), if the run
+    prunes; ``stop`` the search's stop signals.
     """
 
     def __init__(self, dataset: Dataset, settings: Settings, workers: int = 2,
-                 backend: str = "loky", scheduler: str | None = None, cheap: Settings | None = None):
+                 backend: str = "loky", scheduler: str | None = None, cheap: Settings | None = None,
+                 stop: StopSignals | None = None):
         if backend not in ("loky", "dask"):
             raise EvoskillError(f"unknown backend {backend!r} (expected loky or dask)")
         self.dataset, self.workers = dataset, workers
         self.settings = {False: settings} if cheap is None else {False: settings, True: cheap}
         self.backend, self.scheduler = backend, scheduler
+        self.stop = StopSignals() if stop is None else stop  # an inactive one never stops
         self._client = self._dataset_future = self._pool = None
         self._running: dict = {}  # the local pool's submitted, unfinished tasks
 
@@ -99,7 +107,7 @@ class Evaluator:
         if self.backend == "dask":
             return self._map_dask(candidates, progress, cheap)
         if self._pool is None:
-            results = (evaluate_guarded(c, self.dataset, self.settings[cheap]) for c in candidates)
+            results = self._map_here(candidates, cheap)
         else:
             results = self._map_local(candidates, cheap)
         scores = []
@@ -108,6 +116,12 @@ class Evaluator:
             if progress is not None:
                 progress(len(scores), len(candidates), score)
         return scores
+
+    def _map_here(self, candidates: Sequence[Candidate], cheap: bool):
+        for candidate in candidates:
+            with self.stop.interruptible():
+                score = evaluate_guarded(candidate, self.dataset, self.settings[cheap])
+            yield score
 
     def _map_local(self, candidates: Sequence[Candidate], cheap: bool):
         """Scores in the candidates' order, with at most one task per worker (plus one) queued.
@@ -130,7 +144,8 @@ class Evaluator:
             submit_next()
         try:
             while running:
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                finished, _ = wait(running, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                self.stop.check()
                 for future in finished:
                     done[running.pop(future)] = future.result()
                 while next_index in done:
@@ -159,12 +174,20 @@ class Evaluator:
         self._dataset_future = self._client.scatter(self.dataset, broadcast=True)
 
     def _map_dask(self, candidates: Sequence[Candidate], progress: Progress | None, cheap: bool) -> list[Score]:
-        from distributed import as_completed
+        from distributed import wait as wait_dask
 
         futures = self._client.map(
             evaluate_guarded, candidates, dataset=self._dataset_future, settings=self.settings[cheap], pure=False
         )
-        for done, future in enumerate(as_completed(futures), start=1):
-            if progress is not None:
-                progress(done, len(candidates), future.result())
+        pending, done = set(futures), 0
+        while pending:
+            try:
+                finished, pending = wait_dask(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            except TimeoutError:
+                finished = ()
+            self.stop.check()
+            for future in finished:
+                done += 1
+                if progress is not None:
+                    progress(done, len(candidates), future.result())
         return self._client.gather(futures)

@@ -89,12 +89,12 @@ class Search:
         self.state: RunState | None = None
 
     def run(self, workers: int, backend: str, scheduler: str | None) -> RunState:
-        """Run generations until the run finishes; SIGINT/SIGTERM raise Stopped between checkpoints."""
+        """Run generations until the run finishes; SIGINT/SIGTERM raise Stopped, never within a checkpoint."""
         with self.folder.lock(), StopSignals() as signals:
             self._load()
             self._apply_limits(signals)
             with Evaluator(self.dataset, self.spec.settings(), workers, backend, scheduler,
-                           cheap=self.spec.cheap_settings()) as evaluator:
+                           cheap=self.spec.cheap_settings(), stop=signals) as evaluator:
                 while self.state.finished is None:
                     self._generation(evaluator, signals)
         return self.state
@@ -127,6 +127,7 @@ class Search:
         self._save(signals, state.generation - 1, [])
 
     def _generation(self, evaluator: Evaluator, signals: StopSignals) -> None:
+        signals.check()
         state, options = self.state, self.spec.search
         start = time.perf_counter()
         genomes = [self.codec.check(g) for g in state.population]
@@ -181,16 +182,17 @@ class Search:
         return [Evaluation(next(full), cheap_fitness=s.fitness) if p else pruned(s) for s, p in zip(cheap, promote)]
 
     def _save(self, signals: StopSignals, generation: int, fresh: list[Evaluation]) -> None:
-        """Append ``fresh`` to evaluations.csv, rewrite the logs, then the checkpoint: never cut short."""
+        """Append ``fresh`` to evaluations.csv, rewrite the logs, then the checkpoint; a stop
+        asked for meanwhile happens right after."""
         state = self.state
-        with signals.deferred():
-            state.evaluations = self.folder.append_evaluations(generation, fresh)
-            self.folder.write_generations(state.log)
-            if self.spec.multi_objective:
-                full = {e.score.candidate.key(): (g, e) for g, e in self.cache.values() if e.full}
-                front = pareto_front([e.score for _, e in full.values()], self.spec.objectives())
-                self.folder.write_pareto([full[s.candidate.key()] for s in front])
-            self.folder.checkpoints.save(asdict(state))
+        state.evaluations = self.folder.append_evaluations(generation, fresh)
+        self.folder.write_generations(state.log)
+        if self.spec.multi_objective:
+            full = {e.score.candidate.key(): (g, e) for g, e in self.cache.values() if e.full}
+            front = pareto_front([e.score for _, e in full.values()], self.spec.objectives())
+            self.folder.write_pareto([full[s.candidate.key()] for s in front])
+        self.folder.checkpoints.save(asdict(state))
+        signals.check()
 
     def _update_best(self, fresh: list[Score]) -> bool:
         """Best = highest fitness, ties to the smaller key; True if it changed."""

@@ -1,4 +1,4 @@
-"""SIGINT and SIGTERM during a search: stop at once, except while a checkpoint is written."""
+"""SIGINT and SIGTERM during a search: stop soon, and never in the middle of a checkpoint."""
 
 from __future__ import annotations
 
@@ -19,12 +19,20 @@ class Stopped(BaseException):
 
 
 class StopSignals:
-    """While active, SIGINT and SIGTERM raise :class:`Stopped`; inside ``deferred()`` they wait."""
+    """While active (``with``), SIGINT and SIGTERM ask the search to stop.
+
+    The handler only records the request, and :meth:`check` raises :class:`Stopped` for it.
+    Raising from the handler wherever the main thread happens to be could leave a lock held
+    (a future's condition while waiting on the worker pool, the progress display's lock), and
+    the shutdown that follows would wait for it forever. Inside ``interruptible()`` (an
+    evaluation running in this process: numerical code that shares no lock with another
+    thread) the handler raises at once. An inactive instance never stops anything.
+    """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
-        self._deferring = False
+        self._interruptible = False
         self._pending: int | None = None
         self._previous = {}
 
@@ -36,20 +44,25 @@ class StopSignals:
     def __exit__(self, *exc) -> None:
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
+        self._previous = {}
 
-    @contextmanager
-    def deferred(self):
-        """A block a signal must not cut short (writing a checkpoint); it stops right after."""
-        self._deferring = True
-        try:
-            yield
-        finally:
-            self._deferring = False
+    def check(self) -> None:
+        """Raise :class:`Stopped` if a stop was asked for."""
         if self._pending is not None:
             raise Stopped(self._pending)
 
+    @contextmanager
+    def interruptible(self):
+        """A block a stop may cut short at once."""
+        self.check()
+        self._interruptible = True
+        try:
+            yield
+        finally:
+            self._interruptible = False
+
     def _handle(self, signum: int, frame) -> None:
-        if self._deferring:
-            self._pending = signum
-        else:
+        self._pending = signum
+        if self._interruptible:
+            self._interruptible = False
             raise Stopped(signum)
