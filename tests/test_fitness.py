@@ -5,7 +5,9 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
-from evoskill.fitness import Candidate, Settings, candidate_seed, distinctness, evaluate, gaussian_loglik, heldout_gain
+from evoskill import qs
+from evoskill.fitness import (Candidate, Settings, candidate_seed, distinctness, evaluate, gaussian_loglik, heldout_gain,
+                             structure_states)
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
 
@@ -203,3 +205,29 @@ def test_scored_folds_fits_and_scores_the_first_folds_only():
     np.testing.assert_array_equal(one.trained[0][0], every.trained[0][0])  # the same first fold
     X_test = X[~np.isin(X[:, 0], one.trained[0][0][:, 0])]
     assert first == pytest.approx(-gaussian_loglik(one.trained[0][0], X_test, "diag", 1e-3) / X_test.size)
+
+
+def test_a_constrained_topology_is_scored_on_the_order_the_data_show():
+    # Eight recordings toggle between two poses a different number of times. A left-right
+    # model of those poses can only say "first pose, then second" (or one pose throughout);
+    # the free decoding shows the toggling.
+    rng = np.random.default_rng(0)
+    means = np.array([[0.0, 0.0], [5.0, 5.0]])
+    toggles = rng.integers(2, 7, size=8)
+    runs = [np.arange(n) % 2 for n in toggles]
+    sequences = [means[np.repeat(r, rng.integers(30, 50, size=r.size))] for r in runs]
+    X = np.vstack([s + 0.5 * rng.standard_normal(s.shape) for s in sequences])
+    lengths = np.array([len(s) for s in sequences])
+    features = Features(X, lengths, [f"r{i}" for i in range(8)], None, None)
+    for topology, transmat in (("left-right", [[0.97, 0.03], [0.0, 1.0]]), ("ergodic", [[0.97, 0.03], [0.03, 0.97]])):
+        model = GaussianHMM(2, topology=topology)
+        model.startprob_, model.transmat_ = np.array([1.0, 0.0]), np.array(transmat)
+        model.means_, model.covars_ = means, np.full((2, 2), 0.25)
+        states = model.predict(X, lengths)
+        scored = structure_states(SimpleNamespace(features=features, model=model, states=states), Settings())
+        if topology == "left-right":
+            assert max(qs.collapse(s).size for s in qs.split(states, lengths)) <= 2
+        else:  # an ergodic model's order is its own: its path is kept
+            assert scored is states
+        assert [qs.collapse(s).size for s in qs.split(scored, lengths)] == list(toggles)
+        assert qs.consistency(qs.split(scored, lengths), 5) < 0.8

@@ -21,6 +21,7 @@ from evoskill.cluster import RCA
 from evoskill.data import Dataset
 from evoskill.feature_cache import cache_for
 from evoskill.hmm import GaussianHMM
+from evoskill.hmm.topology import make_topology
 from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
@@ -167,10 +168,10 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
     """The QS metrics and fitness of a segmentation (``seconds`` is left at 0)."""
     n_states, n_clusters = seg.model.n_states, int(seg.rca.n_clusters_)
     lengths = seg.features.lengths
-    sequences = qs.split(seg.states, lengths)
-    reason = qs.degenerate_reason(sequences, n_states)  # segment() already refused constant features
+    reason = qs.degenerate_reason(qs.split(seg.states, lengths), n_states)  # segment() refused constant features
     if reason is not None:
         return _failed(candidate, f"degenerate: {reason}", n_states=n_states, n_clusters=n_clusters)
+    sequences = qs.split(structure_states(seg, settings), lengths)
 
     def fit_hmm(X, lengths):  # one start per fold: the held-out gain ranks, it decodes nothing
         model = _hmm(n_states, candidate, seg.model.random_state, settings)
@@ -188,6 +189,31 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
     gains = reference_gains(seg.states, candidate, dataset, settings)
     metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
+
+
+def structure_states(seg: Segmentation, settings: Settings) -> np.ndarray:
+    """The states the sequence metrics read: the fitted path, or a free decoding of it.
+
+    A topology with structural zeros writes its order into the path: a left-right chain
+    visits 0, 1, ..., K-1 once in every recording, so consistency, transition sparsity and the
+    common start score 1 whatever the data show (a symmetric chain, its palindrome, likewise).
+    Such a model's sequences are decoded again by ``GaussianHMM.unconstrained``: the fitted
+    emissions, no order, and each state's mean run length ``d`` in the fitted path as its
+    dwell (self-transition ``1 - 1/d``; the fitted self-transitions would not do: a chain's
+    last state cannot be left). Its posteriors are hardened as the fitted model's are, and
+    the metrics score the order the data show (docs/scorer.md). The other metrics, and the
+    automaton, keep the fitted model's path.
+    """
+    n_states = seg.model.n_states
+    if make_topology(seg.model.topology, n_states).transitions.all():
+        return seg.states
+    values, _, dwell = qs.runs(seg.states, seg.features.lengths)
+    mean_run = np.bincount(values, dwell, n_states) / np.maximum(np.bincount(values, minlength=n_states), 1)
+    free = seg.model.unconstrained(1.0 - 1.0 / np.maximum(mean_run, 1.0))
+    X, lengths = seg.features.X, seg.features.lengths
+    _, gamma = free.score_samples(X, lengths)
+    states, _ = qs.harden_posteriors(gamma, free.predict(X, lengths), settings.level, settings.margin)
+    return states
 
 
 def min_dwell_samples(dataset: Dataset, settings: Settings) -> int:

@@ -333,3 +333,21 @@ def test_rtol_stops_on_a_relative_gain():
 def test_rtol_must_be_non_negative():
     with pytest.raises(ValueError, match=r"rtol must be in \[0.0, inf\], got -1.0"):
         GaussianHMM(2, rtol=-1.0).fit(np.random.default_rng(0).normal(size=(50, 2)))
+
+
+@pytest.mark.parametrize("topology", ["left-right", "symmetric"])
+def test_the_unconstrained_model_keeps_the_emissions_and_drops_the_order(topology, chain_data):
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, topology=topology, max_iter=10, random_state=0).fit(X, lengths)
+    before = model.transmat_.copy()
+    stay = np.array([0.9, 0.8, 0.95])
+    free = model.unconstrained(stay)
+    np.testing.assert_array_equal(model.transmat_, before)  # the fitted model is untouched
+    assert free.topology == "ergodic"
+    np.testing.assert_array_equal(free.means_, model.means_)
+    np.testing.assert_array_equal(free.covars_, model.covars_)
+    np.testing.assert_allclose(free.transmat_, [[0.9, 0.05, 0.05], [0.1, 0.8, 0.1], [0.025, 0.025, 0.95]])
+    np.testing.assert_allclose(free.startprob_, 1 / 3)
+    assert free.predict(X, lengths).shape == (X.shape[0],)
+    with pytest.raises(ValueError, match="3 probabilities"):
+        model.unconstrained([0.5, 1.5, 0.5])

@@ -279,6 +279,31 @@ class GaussianHMM(BaseEstimator):
         """Viterbi emission-state path."""
         return self.decode(X, lengths)[1]
 
+    def unconstrained(self, stay) -> GaussianHMM:
+        """An ergodic model with these emissions and no order between the states.
+
+        ``stay`` (n_states,) are the self-transition probabilities; the rest of each row is
+        spread evenly over the other states, and every state may start. Decoding with it shows
+        the order the emissions alone find in the data, where a constrained topology imposes
+        its own.
+        """
+        check_is_fitted(self, "means_")
+        N = self.n_states
+        stay = np.asarray(stay, dtype=float)
+        if stay.shape != (N,) or not np.all((stay >= 0) & (stay <= 1)):
+            raise ValueError(f"stay must hold {N} probabilities, got {stay!r}")
+        transmat = np.repeat(((1.0 - stay) / max(N - 1, 1))[:, None], N, axis=1)
+        np.fill_diagonal(transmat, stay if N > 1 else 1.0)
+        free = GaussianHMM(N, covariance=self.covariance, n_mix=self.n_mix, topology="ergodic",
+                           min_covar=self.min_covar, random_state=self.random_state)
+        free.startprob_, free.transmat_ = np.full(N, 1.0 / N), transmat
+        free.means_, free.covars_ = np.copy(self.means_), np.copy(self.covars_)
+        if hasattr(self, "weights_"):
+            free.weights_ = np.copy(self.weights_)
+        free.n_features_in_ = np.shape(self.means_)[-1]
+        free.topology_ = make_topology("ergodic", N)
+        return free
+
     def sample(self, n_samples=1, random_state=None):
         """One sequence of ``n_samples`` from the model: (X, emission-state path)."""
         check_is_fitted(self, "means_")
