@@ -152,23 +152,23 @@ def _scaled_backward(b, a, n, alpha, gamma, counts):
     """Backward recursion rescaled per step, posteriors gamma[:n] and the transition counts
     sum_t alpha_t(i) u_{t+1}(j) / norm_t added to ``counts`` (times a_ij gives xi, eq. 37).
 
-    Returns False if a normaliser underflowed (``counts`` is then left unchanged).
+    Overwrites alpha[t] with alpha_t / norm_t and b[t + 1] with u_{t+1}, so that the counts
+    are one matrix product.  Returns False if a normaliser underflowed (``counts`` is then
+    left unchanged).
     """
     H = a.shape[0]
     beta = np.ones(H)
-    ahead = np.empty(H)
-    step_counts = np.zeros((H, H))
     for i in range(H):
         gamma[n - 1, i] = alpha[n - 1, i]
     for t in range(n - 2, -1, -1):
         # beta_t = A u_{t+1}, u_{t+1} = b_{t+1} * beta_{t+1}  (Rabiner eq. 25)
         for j in range(H):
-            ahead[j] = b[t + 1, j] * beta[j]
+            b[t + 1, j] *= beta[j]
         beta_sum, norm = 0.0, 0.0
         for i in range(H):
             value = 0.0
             for j in range(H):
-                value += a[i, j] * ahead[j]
+                value += a[i, j] * b[t + 1, j]
             beta[i] = value
             beta_sum += value
             norm += alpha[t, i] * value
@@ -176,16 +176,12 @@ def _scaled_backward(b, a, n, alpha, gamma, counts):
             return False
         inverse = 1.0 / norm
         for i in range(H):
-            weight = alpha[t, i] * inverse
-            gamma[t, i] = weight * beta[i]
-            for j in range(H):
-                step_counts[i, j] += weight * ahead[j]
+            alpha[t, i] *= inverse
+            gamma[t, i] = alpha[t, i] * beta[i]
         inverse = 1.0 / beta_sum
         for i in range(H):
             beta[i] *= inverse
-    for i in range(H):
-        for j in range(H):
-            counts[i, j] += step_counts[i, j]
+    counts += np.dot(alpha[:n - 1].T, b[1:n])
     return True
 
 

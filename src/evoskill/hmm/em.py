@@ -91,7 +91,11 @@ def expectations(params, grid, topology, kind, workspace=None) -> Expectations:
 
 
 def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
-    """M-step (Rabiner eqs. 40a-c, 52-54) with re-seeding of starved components."""
+    """M-step (Rabiner eqs. 40a-c, 52-54) with re-seeding of starved components.
+
+    ``reseed_covars()`` gives the covariance parameter of re-seeded components; it is called
+    only if one is.
+    """
     startprob = stats.start / stats.start.sum(axis=-1, keepdims=True)
     outgoing = stats.xi_sum.sum(axis=-1, keepdims=True)
     # A hidden position never left (or never visited) keeps its transition row; so does one
@@ -120,7 +124,7 @@ def _reseed(params, starved, grid, best_state_log_density, reseed_covars):
         worst = np.argsort(fit, kind="stable")[:min(components.size, grid.lengths.sum())]
         worst = np.resize(worst, components.size)  # fewer samples than starved components
         params.means[k, components] = grid.X[worst]
-        params.covars[k, components] = reseed_covars
+        params.covars[k, components] = reseed_covars()
         if M > 1:
             params.weights[k].reshape(-1)[components] = 1.0 / M
             params.weights[k] /= params.weights[k].sum(axis=-1, keepdims=True)

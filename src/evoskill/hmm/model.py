@@ -152,7 +152,9 @@ class GaussianHMM(BaseEstimator):
         # Shift the data to its mean so that the expanded squares stay accurate.
         origin = X.mean(axis=0)
         X_fit = X - origin
-        base_covars = emissions.data_covariance(X_fit, self.covariance, self.min_covar)
+        # Needed only if a component starves: computed then, once.
+        base_covars = functools.cache(
+            lambda: emissions.data_covariance(X_fit, self.covariance, self.min_covar))
         if self.warm_start and self._has_params():
             params = self._params(topology, origin)
         else:

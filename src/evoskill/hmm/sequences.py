@@ -21,7 +21,7 @@ class Grid:
     lengths: np.ndarray
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
-    X: np.ndarray  # (padded * S, D)
+    X: np.ndarray  # (padded * S, D), the first columns of design
     design: np.ndarray  # [X, X ** 2, 1]: Gaussian log-densities and moments are linear in it
 
     @property
@@ -54,21 +54,19 @@ class Grid:
 
 def make_grid(X, lengths) -> Grid:
     """Grid of validated X (n, D) and lengths (see :func:`prepare`)."""
-    S, padded = lengths.size, int(lengths.max())
-    sequence = np.repeat(np.arange(S), lengths)
+    S, padded, D = lengths.size, int(lengths.max()), X.shape[1]
     starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
     time = np.arange(X.shape[0]) - np.repeat(starts, lengths)
-    rows = time * S + sequence
-    valid = np.zeros(padded * S, dtype=bool)
-    valid[rows] = True
-    D = X.shape[1]
-    grid_X = np.zeros((padded * S, D))
-    grid_X[rows] = X
-    design = np.empty((padded * S, 2 * D + 1))
-    design[:, :D] = grid_X
-    np.square(grid_X, out=design[:, D:2 * D])
-    design[:, 2 * D] = valid
-    return Grid(lengths, rows, valid, grid_X, design)
+    rows = time * S + np.repeat(np.arange(S), lengths)
+    design = np.empty((padded, S, 2 * D + 1))
+    # One slice copy per sequence: far cheaper than scattering the rows.
+    for s, (start, length) in enumerate(zip(starts, lengths)):
+        design[:length, s, :D] = X[start:start + length]
+        design[:length, s, 2 * D] = 1.0
+        design[length:, s] = 0.0
+    design = design.reshape(padded * S, 2 * D + 1)
+    np.square(design[:, :D], out=design[:, D:2 * D])
+    return Grid(lengths, rows, design[:, 2 * D] == 1.0, design[:, :D], design)
 
 
 def check_X(X, n_features=None):
