@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
-from evoskill.hmm import GaussianHMM, from_mask, make_topology
+from evoskill.hmm import GaussianHMM, emissions, from_mask, make_topology
+from evoskill.hmm.sequences import make_grid
 
 from .conftest import CHAIN_MEANS, repetitions, sample
 
@@ -351,3 +352,24 @@ def test_the_unconstrained_model_keeps_the_emissions_and_drops_the_order(topolog
     assert free.predict(X, lengths).shape == (X.shape[0],)
     with pytest.raises(ValueError, match="3 probabilities"):
         model.unconstrained([0.5, 1.5, 0.5])
+
+
+def test_full_covariance_design_of_products_equals_whitened_products():
+    """Full-covariance densities and moments: the design of feature products (few features)
+    and the whitened products (many) give the same numbers."""
+    from evoskill.hmm import emissions
+    from evoskill.hmm.sequences import make_grid
+
+    rng = np.random.default_rng(0)
+    D, C, lengths = 4, 3, np.array([7, 5])
+    X = rng.normal(size=(lengths.sum(), D))
+    means = rng.normal(size=(2, C, D))
+    factors = rng.normal(size=(2, C, D, D))
+    covars = factors @ np.swapaxes(factors, -1, -2) + 0.5 * np.eye(D)
+    grids = [make_grid(X, lengths, products) for products in (True, False)]
+    densities = [emissions.log_density(grid, means, covars, "full") for grid in grids]
+    valid = grids[0].valid
+    np.testing.assert_allclose(densities[0][:, valid], densities[1][:, valid], rtol=1e-12)
+    posterior = np.where(valid[:, None], rng.random((2, valid.size, C)), 0.0)
+    for products, whitened in zip(*(emissions.moments(grid, posterior, "full") for grid in grids)):
+        np.testing.assert_allclose(products, whitened, rtol=1e-12)

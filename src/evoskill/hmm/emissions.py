@@ -22,27 +22,52 @@ from .kernels import last_axis_max, last_axis_sum
 
 COVARIANCE_TYPES = ("diag", "full", "spherical")
 LOG_2PI = np.log(2.0 * np.pi)
+# Full covariances of at most this many features use a design holding every product x_d x_e
+# (D (D + 1) / 2 columns); beyond, the whitened products below are faster.
+MAX_PRODUCT_FEATURES = 16
+
+
+def design_products(kind, n_features):
+    """Whether the grid's design should hold every feature product (see make_grid)."""
+    return kind == "full" and n_features <= MAX_PRODUCT_FEATURES
 
 
 def log_density(grid, means, covars, kind, out=None):
     """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C).
 
-    Padding rows get 0 for diagonal and spherical models (their design row is 0).  ``out``
-    is an optional (K, rows, C) array to fill.
+    Padding rows get 0, except for full covariances on a grid without products (their
+    design row is 0).  ``out`` is an optional (K, rows, C) array to fill.
     """
     K, C, D = means.shape
     if out is None:
         out = np.empty((K, grid.X.shape[0], C))
-    if kind == "full":
+    if kind == "full" and not grid.products:
         return _log_density_full(grid.X, means, covars, out)
-    variances = covars if kind == "diag" else np.repeat(covars[..., None], D, axis=-1)
-    precision = 1.0 / variances
-    constant = (D * LOG_2PI + np.log(variances).sum(axis=-1)
-                + (means ** 2 * precision).sum(axis=-1))
-    # -0.5 (x - mu)^T Sigma^-1 (x - mu) + const is linear in [x, x^2, 1]: one product.
-    coefficients = -0.5 * np.concatenate(
-        [-2.0 * means * precision, precision, constant[..., None]], axis=-1)
+    # -0.5 (x - mu)^T Sigma^-1 (x - mu) + const is linear in the design: one product.
+    coefficients = _design_coefficients(grid.pairs, means, covars, kind)
     return np.matmul(grid.design, coefficients.transpose(0, 2, 1), out=out)
+
+
+def _design_coefficients(pairs, means, covars, kind):
+    """Coefficients (K, C, design columns) of the log-densities in the design's columns."""
+    D = means.shape[-1]
+    if kind == "full":
+        whiten = np.linalg.inv(np.linalg.cholesky(covars))  # L^-1, with Sigma = L L^T
+        precision = np.swapaxes(whiten, -1, -2) @ whiten
+        first, second = pairs
+        # x^T P x = sum_d P_dd x_d^2 + 2 sum_{d < e} P_de x_d x_e
+        quadratic = precision[..., first, second] * np.where(first == second, 1.0, 2.0)
+        linear = (precision @ means[..., None])[..., 0]
+        log_det = -2.0 * np.log(np.diagonal(whiten, axis1=-2, axis2=-1)).sum(axis=-1)
+        mean_term = (means * linear).sum(axis=-1)
+    else:
+        variances = covars if kind == "diag" else np.repeat(covars[..., None], D, axis=-1)
+        quadratic = 1.0 / variances
+        linear = means * quadratic
+        log_det = np.log(variances).sum(axis=-1)
+        mean_term = (means ** 2 * quadratic).sum(axis=-1)
+    constant = D * LOG_2PI + log_det + mean_term
+    return -0.5 * np.concatenate([-2.0 * linear, quadratic, constant[..., None]], axis=-1)
 
 
 def _log_density_full(X, means, covars, out):
@@ -92,12 +117,17 @@ def moments(grid, posterior, kind):
     ``posterior`` (K, rows, C) must be 0 on padding rows.
     """
     D = grid.X.shape[1]
-    weighted_t = posterior.transpose(0, 2, 1)
-    linear = np.matmul(weighted_t, grid.design)
-    occupancy, first = linear[..., 2 * D], linear[..., :D]
+    linear = np.matmul(posterior.transpose(0, 2, 1), grid.design)
+    occupancy, first, quadratic = linear[..., -1], linear[..., :D], linear[..., D:-1]
     if kind != "full":
-        return occupancy, first, linear[..., D:2 * D]
+        return occupancy, first, quadratic
     K, C = occupancy.shape
+    if grid.products:
+        second = np.empty((K, C, D, D))
+        first_index, second_index = grid.pairs
+        second[..., first_index, second_index] = quadratic
+        second[..., second_index, first_index] = quadratic
+        return occupancy, first, second
     second = np.zeros((K, C * D, D))
     for k in range(K):
         for rows in _chunks(grid.X.shape[0]):

@@ -162,7 +162,7 @@ class GaussianHMM(BaseEstimator):
             given = None if init_means is None else _check_init_means(init_means, X) - origin
             params = initial_params(X_fit, lengths, topology, self.covariance, self.n_mix,
                                     self.min_covar, self.init, given, self.n_restarts, rng)
-        grid = make_grid(X_fit, lengths)
+        grid = make_grid(X_fit, lengths, emissions.design_products(self.covariance, X.shape[1]))
         history = self._baum_welch(params, grid, topology, base_covars)
         best = int(np.argmax([h[-1] for h in history]))
         self._set_params(params.take([best]), topology, origin, X.shape[1])
@@ -335,7 +335,8 @@ class GaussianHMM(BaseEstimator):
         # Work relative to the model's centre of mass, for accurate expanded squares.
         origin = np.mean(np.reshape(self.means_, (-1, n_features)), axis=0)
         params = self._params(topology, origin)
-        return make_grid(X - origin, lengths), params, topology
+        products = emissions.design_products(self.covariance, n_features)
+        return make_grid(X - origin, lengths, products), params, topology
 
     def _has_params(self):
         return all(hasattr(self, name)

@@ -22,12 +22,16 @@ class Grid:
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
     X: np.ndarray  # (padded * S, D), the first columns of design
-    design: np.ndarray  # [X, X ** 2, 1]: Gaussian log-densities and moments are linear in it
+    # [X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities and
+    # moments are linear in it
+    design: np.ndarray
+    pairs: tuple  # two (Q,) feature index arrays
 
     @property
-    def X2(self):
+    def products(self) -> bool:
+        """Whether the design holds every product x_d x_e, d <= e (not only the squares)."""
         D = self.X.shape[1]
-        return self.design[:, D:2 * D]
+        return self.pairs[0].size == D * (D + 1) // 2
 
     @property
     def n_sequences(self) -> int:
@@ -52,21 +56,31 @@ class Grid:
         return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, padded * S, H)
 
 
-def make_grid(X, lengths) -> Grid:
-    """Grid of validated X (n, D) and lengths (see :func:`prepare`)."""
+def make_grid(X, lengths, products=False) -> Grid:
+    """Grid of validated X (n, D) and lengths (see :func:`prepare`); its design holds the
+    squares of the features, or with ``products`` every product x_d x_e, d <= e."""
     S, padded, D = lengths.size, int(lengths.max()), X.shape[1]
+    pairs = np.triu_indices(D) if products else (np.arange(D), np.arange(D))
+    width = D + pairs[0].size + 1
     starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
     time = np.arange(X.shape[0]) - np.repeat(starts, lengths)
     rows = time * S + np.repeat(np.arange(S), lengths)
-    design = np.empty((padded, S, 2 * D + 1))
+    design = np.empty((padded, S, width))
     # One slice copy per sequence: far cheaper than scattering the rows.
     for s, (start, length) in enumerate(zip(starts, lengths)):
         design[:length, s, :D] = X[start:start + length]
-        design[:length, s, 2 * D] = 1.0
+        design[:length, s, -1] = 1.0
         design[length:, s] = 0.0
-    design = design.reshape(padded * S, 2 * D + 1)
-    np.square(design[:, :D], out=design[:, D:2 * D])
-    return Grid(lengths, rows, design[:, 2 * D] == 1.0, design[:, :D], design)
+    design = design.reshape(padded * S, width)
+    grid_X = design[:, :D]
+    if products:
+        column = D
+        for d in range(D):  # the pairs (d, d), (d, d + 1), ..., (d, D - 1): triu order
+            np.multiply(grid_X[:, d:d + 1], grid_X[:, d:], out=design[:, column:column + D - d])
+            column += D - d
+    else:
+        np.square(grid_X, out=design[:, D:-1])
+    return Grid(lengths, rows, design[:, -1] == 1.0, grid_X, design, pairs)
 
 
 def check_X(X, n_features=None):
