@@ -2,10 +2,10 @@
 
 Same inputs and results as the numpy recursions of :mod:`evoskill.hmm.kernels` (see there for
 the layout, padding and emission shift).  Lanes (restart, sequence) are processed one after
-the other, each over its true length only; both recursions are rescaled at every step
-(Rabiner 1989, sec. V.A), the backward one by its own sum, so neither can overflow.  A lane
-whose scaling factor or posterior normaliser falls below ``UNDERFLOW`` is recomputed in log
-space, which is exact for any range.
+the other, each over its true length only; both recursions are rescaled (Rabiner 1989,
+sec. V.A) whenever their sum falls below ``RESCALE_BELOW``, the backward one by its own sum,
+so neither can overflow.  A lane whose sum or posterior normaliser falls below ``UNDERFLOW``
+is recomputed in log space, which is exact for any range.
 
 The kernels are single-threaded: the search already runs one worker process per core.
 Compiled code is cached next to this file (or in numba's user cache directory); where
@@ -14,6 +14,8 @@ neither is writable, it is compiled once per process instead.
 
 from __future__ import annotations
 
+import collections
+import functools
 import os
 import sys
 
@@ -24,13 +26,22 @@ import numba
 import numpy as np
 
 UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
+# A sum of the forward or backward variables is rescaled to 1 only below this, far above
+# UNDERFLOW (sums never grow: emissions are at most 1 and transition rows sum to 1).
+RESCALE_BELOW = 1e-20
 
 
-def _jit(function):
+def _jit(function, **options):
     try:
-        return numba.njit(cache=True, nogil=True)(function)
+        return numba.njit(cache=True, nogil=True, **options)(function)
     except RuntimeError:  # no writable cache location (read-only install)
-        return numba.njit(cache=False, nogil=True)(function)
+        return numba.njit(cache=False, nogil=True, **options)(function)
+
+
+def _inline(function):
+    """Compiled into each caller (inlined in numba's IR), so that the number of hidden
+    positions ``H`` the caller passes is a compile-time constant there (see recursions)."""
+    return _jit(function, inline="always")
 
 
 # ------------------------------------------------------------------ log-space helpers
@@ -117,16 +128,24 @@ def _start(log_b0, log_pi, alpha0):
 
 
 @_jit
-def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
+def _gather_lane(values, k, s, n, lane):
+    """lane[:n] = values[:n, k, s]: one lane of a time-major array, contiguous."""
+    H = lane.shape[1]
+    for t in range(n):
+        for j in range(H):
+            lane[t, j] = values[t, k, s, j]
+
+
+@_inline
+def _scaled_forward(b, log_b0, log_pi, a, n, alpha, H):
     """Scaled forward recursion (Rabiner eqs. 19-20, 91-92) over alpha[:n].
 
-    Returns the log-likelihood and whether a scaling factor underflowed.
+    Returns the log-likelihood and whether a sum underflowed.
     """
-    H = a.shape[0]
     loglik = _start(log_b0, log_pi, alpha[0])
     if not np.isfinite(loglik):
         return loglik, True
-    mass = 1.0  # product of the scaling factors since the last logarithm taken
+    total = 1.0
     for t in range(1, n):
         total = 0.0
         for j in range(H):
@@ -135,31 +154,32 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha):
                 predicted += alpha[t - 1, i] * a[i, j]
             alpha[t, j] = predicted * b[t, j]
             total += alpha[t, j]
-        if total < UNDERFLOW:
-            return loglik, True
-        inverse = 1.0 / total
-        for j in range(H):
-            alpha[t, j] *= inverse
-        mass *= total
-        if mass < 1e-20:  # mass * factor stays above 1e-300, as every factor is above UNDERFLOW
-            loglik += np.log(mass)
-            mass = 1.0
-    return loglik + np.log(mass), False
+        if total < RESCALE_BELOW:
+            if total < UNDERFLOW:
+                return loglik, True
+            inverse = 1.0 / total
+            for j in range(H):
+                alpha[t, j] *= inverse
+            loglik += np.log(total)
+            total = 1.0
+    return loglik + np.log(total), False
 
 
-@_jit
-def _scaled_backward(b, a, n, alpha, gamma, counts):
-    """Backward recursion rescaled per step, posteriors gamma[:n] and the transition counts
+@_inline
+def _scaled_backward(b, a, n, alpha, gamma, counts, H):
+    """Backward recursion, posteriors gamma[:n] and the transition counts
     sum_t alpha_t(i) u_{t+1}(j) / norm_t added to ``counts`` (times a_ij gives xi, eq. 37).
 
     Overwrites alpha[t] with alpha_t / norm_t and b[t + 1] with u_{t+1}, so that the counts
     are one matrix product.  Returns False if a normaliser underflowed (``counts`` is then
     left unchanged).
     """
-    H = a.shape[0]
     beta = np.ones(H)
+    last = 0.0
     for i in range(H):
-        gamma[n - 1, i] = alpha[n - 1, i]
+        last += alpha[n - 1, i]
+    for i in range(H):
+        gamma[n - 1, i] = alpha[n - 1, i] / last
     for t in range(n - 2, -1, -1):
         # beta_t = A u_{t+1}, u_{t+1} = b_{t+1} * beta_{t+1}  (Rabiner eq. 25)
         for j in range(H):
@@ -172,87 +192,95 @@ def _scaled_backward(b, a, n, alpha, gamma, counts):
             beta[i] = value
             beta_sum += value
             norm += alpha[t, i] * value
-        if norm < UNDERFLOW or beta_sum < UNDERFLOW:
+        if norm < UNDERFLOW:
             return False
         inverse = 1.0 / norm
         for i in range(H):
             alpha[t, i] *= inverse
             gamma[t, i] = alpha[t, i] * beta[i]
-        inverse = 1.0 / beta_sum
-        for i in range(H):
-            beta[i] *= inverse
+        if beta_sum < RESCALE_BELOW:
+            if beta_sum < UNDERFLOW:
+                return False
+            inverse = 1.0 / beta_sum
+            for i in range(H):
+                beta[i] *= inverse
     counts += np.dot(alpha[:n - 1].T, b[1:n])
     return True
 
 
-@_jit
-def _gather_lane(values, k, s, n, lane):
-    """lane[:n] = values[:n, k, s]: one lane of a time-major array, contiguous."""
-    H = lane.shape[1]
-    for t in range(n):
-        for j in range(H):
-            lane[t, j] = values[t, k, s, j]
+Recursions = collections.namedtuple("Recursions", "forward_backward loglikelihood")
 
 
-@_jit
-def forward_backward(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
-    """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
+@functools.cache
+def recursions(H):
+    """The scaled recursions compiled for ``H`` hidden positions (numba caches each H).
 
-    ``b_all`` is ``exp(log_b)``, which numpy computes several times faster than a scalar
-    loop.  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
-    ``lengths`` (S,) are the true sequence lengths.
+    With H a compile-time constant the loops over positions are unrolled; together with
+    rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
+    chain of dependent operations from step to step) this halves the time per step.
     """
-    Tp, K, S, H = log_b.shape
-    b = np.empty((Tp, H))
-    alpha = np.empty((Tp, H))
-    lane_gamma = np.empty((Tp, H))
-    lane_log_b = np.empty((Tp, H))
-    counts = np.empty((H, H))
-    gamma[:] = 0.0
-    xi_sum[:] = 0.0
-    for k in range(K):
-        a = transmat[k]
-        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
-        counts[:] = 0.0
-        for s in range(S):
-            n = lengths[s]
-            _gather_lane(b_all, k, s, n, b)
-            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
-            if not failed:
-                failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts)
-            if failed:
+
+    @_jit
+    def forward_backward(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
+        """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
+
+        ``b_all`` is ``exp(log_b)``, which numpy computes several times faster than a scalar
+        loop.  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
+        ``lengths`` (S,) are the true sequence lengths.
+        """
+        Tp, K, S, _ = log_b.shape
+        b = np.empty((Tp, H))
+        alpha = np.empty((Tp, H))
+        lane_gamma = np.empty((Tp, H))
+        lane_log_b = np.empty((Tp, H))
+        counts = np.empty((H, H))
+        gamma[:] = 0.0
+        xi_sum[:] = 0.0
+        for k in range(K):
+            a = transmat[k]
+            log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+            counts[:] = 0.0
+            for s in range(S):
+                n = lengths[s]
+                _gather_lane(b_all, k, s, n, b)
+                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+                if not failed:
+                    failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts, H)
+                if failed:
+                    for t in range(n):
+                        lane_log_b[t] = log_b[t, k, s]
+                    ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
+                                                    xi_sum[k])
+                loglik[k, s] = ll
                 for t in range(n):
-                    lane_log_b[t] = log_b[t, k, s]
-                ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
-                                                xi_sum[k])
-            loglik[k, s] = ll
-            for t in range(n):
+                    for j in range(H):
+                        gamma[t, k, s, j] = lane_gamma[t, j]
+            for i in range(H):
                 for j in range(H):
-                    gamma[t, k, s, j] = lane_gamma[t, j]
-        for i in range(H):
-            for j in range(H):
-                xi_sum[k, i, j] += a[i, j] * counts[i, j]
+                    xi_sum[k, i, j] += a[i, j] * counts[i, j]
 
+    @_jit
+    def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
+        """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all =
+        exp(log_b)``)."""
+        Tp, K, S, _ = log_b.shape
+        b = np.empty((Tp, H))
+        alpha = np.empty((Tp, H))
+        lane_log_b = np.empty((Tp, H))
+        for k in range(K):
+            a = transmat[k]
+            log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+            for s in range(S):
+                n = lengths[s]
+                _gather_lane(b_all, k, s, n, b)
+                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+                if failed:
+                    for t in range(n):
+                        lane_log_b[t] = log_b[t, k, s]
+                    ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
+                loglik[k, s] = ll
 
-@_jit
-def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
-    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``)."""
-    Tp, K, S, H = log_b.shape
-    b = np.empty((Tp, H))
-    alpha = np.empty((Tp, H))
-    lane_log_b = np.empty((Tp, H))
-    for k in range(K):
-        a = transmat[k]
-        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
-        for s in range(S):
-            n = lengths[s]
-            _gather_lane(b_all, k, s, n, b)
-            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
-            if failed:
-                for t in range(n):
-                    lane_log_b[t] = log_b[t, k, s]
-                ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
-            loglik[k, s] = ll
+    return Recursions(forward_backward, loglikelihood)
 
 
 @_jit

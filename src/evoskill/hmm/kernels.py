@@ -141,7 +141,8 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.loglikelihood(log_b, np.exp(log_b), startprob, transmat, lengths, loglik)
+        fast.recursions(log_b.shape[-1]).loglikelihood(log_b, np.exp(log_b), startprob, transmat,
+                                                       lengths, loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
@@ -172,7 +173,8 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         b = np.exp(log_b, out=space.array("b", log_b.shape))
-        fast.forward_backward(log_b, b, startprob, transmat, lengths, gamma, xi_sum, loglik)
+        fast.recursions(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
+                                            loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
