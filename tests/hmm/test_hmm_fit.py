@@ -366,7 +366,7 @@ def test_full_covariance_design_of_products_equals_whitened_products():
     means = rng.normal(size=(2, C, D))
     factors = rng.normal(size=(2, C, D, D))
     covars = factors @ np.swapaxes(factors, -1, -2) + 0.5 * np.eye(D)
-    grids = [make_grid(X, lengths, products) for products in (True, False)]
+    grids = [make_grid(X, lengths, np.zeros(D), products) for products in (True, False)]
     densities = [emissions.log_density(grid, means, covars, "full") for grid in grids]
     valid = grids[0].valid
     np.testing.assert_allclose(densities[0][:, valid], densities[1][:, valid], rtol=1e-12)

@@ -151,18 +151,18 @@ class GaussianHMM(BaseEstimator):
                 f"{lengths[short[0]]}")
         # Shift the data to its mean so that the expanded squares stay accurate.
         origin = X.mean(axis=0)
-        X_fit = X - origin
         # Needed only if a component starves: computed then, once.
         base_covars = functools.cache(
-            lambda: emissions.data_covariance(X_fit, self.covariance, self.min_covar))
+            lambda: emissions.data_covariance(X - origin, self.covariance, self.min_covar))
         if self.warm_start and self._has_params():
             params = self._params(topology, origin)
         else:
             rng = _generator(self.random_state)
             given = None if init_means is None else _check_init_means(init_means, X) - origin
-            params = initial_params(X_fit, lengths, topology, self.covariance, self.n_mix,
+            params = initial_params(X - origin, lengths, topology, self.covariance, self.n_mix,
                                     self.min_covar, self.init, given, self.n_restarts, rng)
-        grid = make_grid(X_fit, lengths, emissions.design_products(self.covariance, X.shape[1]))
+        products = emissions.design_products(self.covariance, X.shape[1])
+        grid = make_grid(X, lengths, origin, products)
         history = self._baum_welch(params, grid, topology, base_covars)
         best = int(np.argmax([h[-1] for h in history]))
         self._set_params(params.take([best]), topology, origin, X.shape[1])
@@ -336,7 +336,7 @@ class GaussianHMM(BaseEstimator):
         origin = np.mean(np.reshape(self.means_, (-1, n_features)), axis=0)
         params = self._params(topology, origin)
         products = emissions.design_products(self.covariance, n_features)
-        return make_grid(X - origin, lengths, products), params, topology
+        return make_grid(X, lengths, origin, products), params, topology
 
     def _has_params(self):
         return all(hasattr(self, name)

@@ -56,9 +56,10 @@ class Grid:
         return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, padded * S, H)
 
 
-def make_grid(X, lengths, products=False) -> Grid:
-    """Grid of validated X (n, D) and lengths (see :func:`prepare`); its design holds the
-    squares of the features, or with ``products`` every product x_d x_e, d <= e."""
+def make_grid(X, lengths, origin, products=False) -> Grid:
+    """Grid of validated X (n, D) minus ``origin`` (D,) and lengths (see :func:`prepare`); its
+    design holds the squares of the features, or with ``products`` every product x_d x_e,
+    d <= e."""
     S, padded, D = lengths.size, int(lengths.max()), X.shape[1]
     pairs = np.triu_indices(D) if products else (np.arange(D), np.arange(D))
     width = D + pairs[0].size + 1
@@ -68,7 +69,7 @@ def make_grid(X, lengths, products=False) -> Grid:
     design = np.empty((padded, S, width))
     # One slice copy per sequence: far cheaper than scattering the rows.
     for s, (start, length) in enumerate(zip(starts, lengths)):
-        design[:length, s, :D] = X[start:start + length]
+        np.subtract(X[start:start + length], origin, out=design[:length, s, :D])
         design[:length, s, -1] = 1.0
         design[length:, s] = 0.0
     design = design.reshape(padded * S, width)
