@@ -48,7 +48,8 @@ class Grid:
     def sum_per_sequence(self, values):
         """(K, rows) -> (K, S), padding ignored (it must hold zeros)."""
         K = values.shape[0]
-        return values.reshape(K, self.padded, self.n_sequences).sum(axis=1)
+        # A product: numpy's sum over the middle axis took 15 times longer for 2 sequences.
+        return np.ones(self.padded) @ values.reshape(K, self.padded, self.n_sequences)
 
     def from_time_major(self, values):
         """(padded, K, S, H) -> (K, rows, H)."""
