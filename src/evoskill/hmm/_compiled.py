@@ -231,10 +231,8 @@ def recursions(H):
         Tp, K, S, _ = log_b.shape
         b = np.empty((Tp, H))
         alpha = np.empty((Tp, H))
-        lane_gamma = np.empty((Tp, H))
         lane_log_b = np.empty((Tp, H))
         counts = np.empty((H, H))
-        gamma[:] = 0.0
         xi_sum[:] = 0.0
         for k in range(K):
             a = transmat[k]
@@ -242,6 +240,8 @@ def recursions(H):
             counts[:] = 0.0
             for s in range(S):
                 n = lengths[s]
+                lane_gamma = gamma[:, k, s]
+                lane_gamma[n:] = 0.0
                 _gather_lane(b_all, k, s, n, b)
                 ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
                 if not failed:
@@ -252,9 +252,6 @@ def recursions(H):
                     ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
                                                     xi_sum[k])
                 loglik[k, s] = ll
-                for t in range(n):
-                    for j in range(H):
-                        gamma[t, k, s, j] = lane_gamma[t, j]
             for i in range(H):
                 for j in range(H):
                     xi_sum[k, i, j] += a[i, j] * counts[i, j]
