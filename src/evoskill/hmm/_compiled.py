@@ -40,7 +40,7 @@ def _jit(function, **options):
 
 def _inline(function):
     """Compiled into each caller (inlined in numba's IR), so that the number of hidden
-    positions ``H`` the caller passes is a compile-time constant there (see recursions)."""
+    positions ``H`` the caller passes is a compile-time constant there (see specialised)."""
     return _jit(function, inline="always")
 
 
@@ -208,12 +208,14 @@ def _scaled_backward(b, a, n, alpha, gamma, counts, H):
     return True
 
 
-Recursions = collections.namedtuple("Recursions", "forward_backward loglikelihood")
+Specialised = collections.namedtuple("Specialised",
+                                     "shift_emissions forward_backward loglikelihood")
 
 
 @functools.cache
-def recursions(H):
-    """The scaled recursions compiled for ``H`` hidden positions (numba caches each H).
+def specialised(H):
+    """The emission shift and the scaled recursions compiled for ``H`` hidden positions
+    (numba caches each H).
 
     With H a compile-time constant the loops over positions are unrolled; together with
     rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
@@ -277,7 +279,27 @@ def recursions(H):
                     ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
                 loglik[k, s] = ll
 
-    return Recursions(forward_backward, loglikelihood)
+    @_jit
+    def shift_emissions(log_hidden, valid, log_b, shift):
+        """Time-major emissions (Tp, K, S, H) shifted by their per-row maximum; see
+        :func:`evoskill.hmm.kernels.shift_emissions`."""
+        Tp, K, S, _ = log_b.shape
+        for k in range(K):
+            for t in range(Tp):
+                for s in range(S):
+                    row = t * S + s
+                    if not valid[row]:
+                        shift[k, row] = 0.0
+                        log_b[t, k, s] = 0.0
+                        continue
+                    peak = log_hidden[k, row, 0]
+                    for j in range(1, H):
+                        peak = max(peak, log_hidden[k, row, j])
+                    shift[k, row] = peak
+                    for j in range(H):
+                        log_b[t, k, s, j] = log_hidden[k, row, j] - peak
+
+    return Specialised(shift_emissions, forward_backward, loglikelihood)
 
 
 @_jit
@@ -312,24 +334,3 @@ def viterbi(log_b, startprob, transmat, lengths, log_prob, paths):
         for t in range(n - 1, -1, -1):
             paths[t, s] = state
             state = backpointer[t, state]
-
-
-@_jit
-def shift_emissions(log_hidden, valid, log_b, shift):
-    """Time-major emissions (Tp, K, S, H) shifted by their per-row maximum; see
-    :func:`evoskill.hmm.kernels.shift_emissions`."""
-    Tp, K, S, H = log_b.shape
-    for k in range(K):
-        for t in range(Tp):
-            for s in range(S):
-                row = t * S + s
-                if not valid[row]:
-                    shift[k, row] = 0.0
-                    log_b[t, k, s] = 0.0
-                    continue
-                peak = log_hidden[k, row, 0]
-                for j in range(1, H):
-                    peak = max(peak, log_hidden[k, row, j])
-                shift[k, row] = peak
-                for j in range(H):
-                    log_b[t, k, s, j] = log_hidden[k, row, j] - peak

@@ -120,8 +120,8 @@ def shift_emissions(log_hidden, valid, n_sequences, workspace):
     fast = compiled()
     if fast is not None:
         shift = np.empty((K, rows))
-        fast.shift_emissions(np.ascontiguousarray(log_hidden), np.ascontiguousarray(valid),
-                             log_b, shift)
+        fast.specialised(H).shift_emissions(np.ascontiguousarray(log_hidden),
+                                            np.ascontiguousarray(valid), log_b, shift)
         return log_b, shift
     shift = last_axis_max(log_hidden)
     shifted = log_hidden - shift[..., None]
@@ -141,7 +141,7 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.recursions(log_b.shape[-1]).loglikelihood(log_b, np.exp(log_b), startprob, transmat,
+        fast.specialised(log_b.shape[-1]).loglikelihood(log_b, np.exp(log_b), startprob, transmat,
                                                        lengths, loglik)
         return loglik
     b = np.exp(log_b)
@@ -173,7 +173,7 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         b = np.exp(log_b, out=space.array("b", log_b.shape))
-        fast.recursions(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
+        fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
                                             loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
