@@ -208,14 +208,13 @@ def _scaled_backward(b, a, n, alpha, gamma, counts, H):
     return True
 
 
-Specialised = collections.namedtuple("Specialised",
-                                     "shift_emissions forward_backward loglikelihood")
+Specialised = collections.namedtuple("Specialised", "shift_emissions forward_backward")
 
 
 @functools.cache
 def specialised(H):
-    """The emission shift and the scaled recursions compiled for ``H`` hidden positions
-    (numba caches each H).
+    """The emission shift and forward-backward compiled for ``H`` hidden positions (numba
+    caches each H; compiling one takes about 2 s).
 
     With H a compile-time constant the loops over positions are unrolled; together with
     rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
@@ -259,27 +258,6 @@ def specialised(H):
                     xi_sum[k, i, j] += a[i, j] * counts[i, j]
 
     @_jit
-    def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
-        """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all =
-        exp(log_b)``)."""
-        Tp, K, S, _ = log_b.shape
-        b = np.empty((Tp, H))
-        alpha = np.empty((Tp, H))
-        lane_log_b = np.empty((Tp, H))
-        for k in range(K):
-            a = transmat[k]
-            log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
-            for s in range(S):
-                n = lengths[s]
-                _gather_lane(b_all, k, s, n, b)
-                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
-                if failed:
-                    for t in range(n):
-                        lane_log_b[t] = log_b[t, k, s]
-                    ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
-                loglik[k, s] = ll
-
-    @_jit
     def shift_emissions(log_hidden, valid, log_b, shift):
         """Time-major emissions (Tp, K, S, H) shifted by their per-row maximum; see
         :func:`evoskill.hmm.kernels.shift_emissions`."""
@@ -299,7 +277,28 @@ def specialised(H):
                     for j in range(H):
                         log_b[t, k, s, j] = log_hidden[k, row, j] - peak
 
-    return Specialised(shift_emissions, forward_backward, loglikelihood)
+    return Specialised(shift_emissions, forward_backward)
+
+
+@_jit
+def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
+    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``)."""
+    Tp, K, S, H = log_b.shape
+    b = np.empty((Tp, H))
+    alpha = np.empty((Tp, H))
+    lane_log_b = np.empty((Tp, H))
+    for k in range(K):
+        a = transmat[k]
+        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+        for s in range(S):
+            n = lengths[s]
+            _gather_lane(b_all, k, s, n, b)
+            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+            if failed:
+                for t in range(n):
+                    lane_log_b[t] = log_b[t, k, s]
+                ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
+            loglik[k, s] = ll
 
 
 @_jit

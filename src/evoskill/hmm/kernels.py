@@ -141,8 +141,7 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.specialised(log_b.shape[-1]).loglikelihood(log_b, np.exp(log_b), startprob, transmat,
-                                                       lengths, loglik)
+        fast.loglikelihood(log_b, np.exp(log_b), startprob, transmat, lengths, loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
