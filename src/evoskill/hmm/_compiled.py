@@ -27,7 +27,8 @@ import numpy as np
 
 UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
 # A sum of the forward or backward variables is rescaled to 1 only below this, far above
-# UNDERFLOW (sums never grow: emissions are at most 1 and transition rows sum to 1).
+# UNDERFLOW.  Neither can overflow: emissions are at most 1 and transition rows sum to 1, so
+# the forward sum and the largest backward variable never grow.
 RESCALE_BELOW = 1e-20
 
 
