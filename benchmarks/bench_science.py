@@ -1,7 +1,8 @@
 """Does the search find the truth of simulated tasks? (benchmarks/suite.toml)
 
 Per task: a GA over every group subset x 2..12 states or auto x the three topologies, scored by
-the default scorer; then, for the best candidate:
+the default scorer, with the README demo's size (population 24, 15 generations; 12 x 8 before
+0.5.0, whose budget often never reached the right candidate); then, for the best candidate:
 
 - groups: whether the chosen groups are exactly informative (no distractor; every informative
   group in, where a redundant set counts as met by either or both of its members);
@@ -166,8 +167,8 @@ def main(argv=None) -> int:
     parser.add_argument("--suite", default=str(SUITE), help="suite file (default benchmarks/suite.toml)")
     parser.add_argument("--tasks", help="comma-separated task names (default: all)")
     parser.add_argument("--workers", type=int, default=2, help="tasks run in parallel (default 2)")
-    parser.add_argument("--population", type=int, default=12)
-    parser.add_argument("--generations", type=int, default=8)
+    parser.add_argument("--population", type=int, default=24, help="GA population (default 24, the demo's)")
+    parser.add_argument("--generations", type=int, default=15, help="GA generations (default 15, the demo's)")
     parser.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     parser.add_argument("--out", help="write the rows and rates as JSON")
     parser.add_argument("--markdown", help="write the table as markdown")
