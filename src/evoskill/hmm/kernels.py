@@ -12,7 +12,8 @@ which is exact for any range.
 Two implementations give the same results, up to round-off:
 
 * compiled kernels (numba, :mod:`evoskill.hmm._compiled`, the default): each lane's time
-  loop runs inside one compiled function, over the lane's true length, rescaled every step;
+  loop runs inside one compiled function, over the lane's true length, compiled once per H and
+  rescaled whenever the forward or backward sum falls below ``_compiled.RESCALE_BELOW``;
 * the numpy recursions below: the forward recursion and the backward one (run in reversed
   time) share one Python loop, each step one matrix product and one multiplication on a
   contiguous ``(K, S, 2H)`` slab holding both, so the per-step interpreter cost is paid once

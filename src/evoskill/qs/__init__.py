@@ -12,7 +12,8 @@ from .sequences import (collapse, dwell_times, filter_short_runs, harden_members
 
 __all__ = [
     "FLOOR", "QSMetrics", "collapse", "combine", "common_start", "consistency",
-    "degenerate_reason", "determinacy", "distinctness", "dwell_times", "edit_distance", "filter_short_runs", "group_gains",
+    "degenerate_reason", "determinacy", "distinctness", "dwell_times", "edit_distance",
+    "filter_short_runs", "group_gains",
     "harden_memberships", "harden_posteriors", "likelihood_gain_score", "n_visited",
     "occupancy", "recording_independence", "runs", "selection_coherence", "split", "symmetry",
     "transition_matrix", "transition_points", "transition_sparsity",
