@@ -9,6 +9,8 @@
    (``kernels.BACKEND = "numpy"``); everything runs with one thread, as in the search (one
    worker process per core).  Targets: diag >= 8x, full >= 15x.
 2. What a user runs (each library's own initialisation) and the cost of restarts.
+3. Left-right chains (12 states, the thesis shape, diag), where evoskill's recursions leave
+   the structural zeros out: Baum-Welch time per iteration from the same initial parameters.
 
 Times are CPU seconds of this process (``time.process_time``; one thread, so on an idle
 machine they equal wall time), which other load on the machine disturbs far less than wall
@@ -177,6 +179,54 @@ def user_runs(repeat):
         print(f"{covariance:>5}: 10 restarts / 1 restart = {times[10] / times[1]:.2f}x")
 
 
+CHAIN_STATES = 12
+
+
+def chain_workload(n_sequences=45, length=600, n_features=25, seed=0):
+    """Sequences that walk a 12-state chain once each, with random dwell times."""
+    rng = np.random.default_rng(seed)
+    means = np.cumsum(rng.normal(scale=1.0, size=(CHAIN_STATES, n_features)), axis=0)
+    sequences = []
+    for _ in range(n_sequences):
+        cuts = np.sort(rng.choice(np.arange(1, length), CHAIN_STATES - 1, replace=False))
+        states = np.repeat(np.arange(CHAIN_STATES), np.diff(np.r_[0, cuts, length]))
+        sequences.append(means[states] + rng.standard_normal((length, n_features)))
+    return np.concatenate(sequences), np.full(n_sequences, length), means
+
+
+def chains(repeat):
+    """Section 3: left-right Baum-Welch, per iteration, from the same initial parameters."""
+    X, lengths, means = chain_workload()
+    rng = np.random.default_rng(1)
+    transmat = np.diag(np.full(CHAIN_STATES, 0.95)) + np.diag(np.full(CHAIN_STATES - 1, 0.05), 1)
+    transmat[-1, -1] = 1.0
+    startprob = np.eye(CHAIN_STATES)[0]
+    params = (startprob, transmat, means + rng.normal(scale=0.3, size=means.shape),
+              np.tile(X.var(axis=0), (CHAIN_STATES, 1)))
+
+    def reference():
+        model = hmm.GaussianHMM(CHAIN_STATES, covariance_type="diag", n_iter=N_ITER,
+                                tol=-np.inf, implementation="scaling", init_params="",
+                                params="stmc", covars_prior=0.0)
+        model.startprob_, model.transmat_, model.means_, model.covars_ = params
+        return model.fit(X, lengths)
+
+    def ours():
+        model = GaussianHMM(CHAIN_STATES, topology="left-right", max_iter=N_ITER, tol=None,
+                            warm_start=True)
+        model.startprob_, model.transmat_, model.means_, model.covars_ = params
+        return model.fit(X, lengths)
+
+    times, models = best_times({"hmmlearn": reference, "numba": ours,
+                                "numpy": with_backend("numpy", ours)}, repeat)
+    ms = {name: 1e3 * t / N_ITER for name, t in times.items()}
+    final = models["hmmlearn"].monitor_.history[-1]
+    gap = max(abs(models[name].history_[-1] - final) / abs(final) for name in ("numba", "numpy"))
+    print(f" left-right 12 states diag: ms/iteration hmmlearn {ms['hmmlearn']:8.2f}  evoskill "
+          f"{ms['numba']:7.2f} (numpy path {ms['numpy']:7.2f})  speed-up "
+          f"{ms['hmmlearn'] / ms['numba']:5.1f}x  | final log-likelihood rel. diff {gap:.1e}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="timings are the best of N")
@@ -187,6 +237,8 @@ def main():
         per_iteration(args.repeat)
         print("2. thesis shape, each library's own initialisation, restarts")
         user_runs(args.repeat)
+        print("3. left-right chains, thesis shape, same initial parameters")
+        chains(args.repeat)
 
 
 if __name__ == "__main__":

@@ -196,3 +196,34 @@ def test_shifted_emissions_agree(K):
     np.testing.assert_allclose(fast_b + fast_shift.reshape(K, T, S, 1).transpose(1, 0, 2, 3),
                                np.where(valid.reshape(T, 1, S, 1),
                                         log_hidden.reshape(K, T, S, H).transpose(1, 0, 2, 3), 0))
+
+
+@pytest.mark.parametrize("topology, expected", [("ergodic", False), ("left-right", True),
+                                                ("symmetric", True), ("bakis", False),
+                                                ("cyclic", False)])
+def test_chains_are_told_from_their_structural_zeros(topology, expected):
+    transitions = make_topology(topology, 5).transitions
+    transmat = np.stack([transitions / transitions.sum(axis=1, keepdims=True)] * 2)
+    assert kernels.is_chain(transmat) is expected
+
+
+@pytest.mark.parametrize("topology, underflow", [("left-right", False), ("symmetric", False),
+                                                 ("symmetric", True)])
+def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
+    """Leaving a chain's structural zeros out changes no forward variable: the log-likelihood
+    and posteriors are equal to the bit, the transition counts up to the summation order."""
+    from evoskill.hmm import _compiled
+
+    log_b, startprob, transmat, lengths = random_lanes(7, 2, S=3, T=80, H=6, topology=topology,
+                                                       underflow=underflow)
+    H = log_b.shape[-1]
+    results = []
+    for kernel in (_compiled.specialised(H).forward_backward, _compiled.forward_backward_chain):
+        gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
+        kernel(log_b, np.exp(log_b), startprob, transmat, lengths, gamma, xi_sum, loglik)
+        results.append((gamma, xi_sum, loglik))
+    (dense_gamma, dense_xi, dense_loglik), (chain_gamma, chain_xi, chain_loglik) = results
+    np.testing.assert_array_equal(chain_loglik, dense_loglik)
+    np.testing.assert_array_equal(chain_gamma, dense_gamma)
+    np.testing.assert_allclose(chain_xi, dense_xi, rtol=1e-12, atol=1e-300)
+    assert np.all(chain_xi[transmat == 0] == 0)

@@ -5,7 +5,9 @@ the layout, padding and emission shift).  Lanes (restart, sequence) are processe
 the other, each over its true length only; both recursions are rescaled (Rabiner 1989,
 sec. V.A) whenever their sum falls below ``RESCALE_BELOW``, the backward one by its own sum,
 so neither can overflow.  A lane whose sum or posterior normaliser falls below ``UNDERFLOW``
-is recomputed in log space, which is exact for any range.
+is recomputed in log space, which is exact for any range; the log-space recursions sum over
+the allowed moves only (finite log transitions), so a chain's lane costs O(H) per step there
+too.
 
 The kernels are single-threaded: the search already runs one worker process per core.
 Compiled code is cached next to this file (or in numba's user cache directory); where
@@ -53,22 +55,54 @@ def _logsumexp(values):
         return peak
     total = 0.0
     for v in values:
-        total += np.exp(v - peak)
+        if v != -np.inf:
+            total += np.exp(v - peak)
     return peak + np.log(total)
+
+
+@_jit
+def _allowed_moves(log_a):
+    """For every position, the positions it may come from (``sources[j, :n_sources[j]]``)
+    and go to (``targets[i, :n_targets[i]]``), ascending: the finite entries of ``log_a``.
+    The log-space recursions loop over these only, so a chain's step costs O(H)."""
+    H = log_a.shape[0]
+    sources = np.empty((H, H), dtype=np.intp)
+    targets = np.empty((H, H), dtype=np.intp)
+    n_sources = np.zeros(H, dtype=np.intp)
+    n_targets = np.zeros(H, dtype=np.intp)
+    for i in range(H):
+        for j in range(H):
+            if log_a[i, j] != -np.inf:
+                sources[j, n_sources[j]] = i
+                n_sources[j] += 1
+                targets[i, n_targets[i]] = j
+                n_targets[i] += 1
+    return sources, n_sources, targets, n_targets
 
 
 @_jit
 def _log_forward_lane(log_b, log_pi, log_a, n, log_alpha):
     """Log-space forward recursion (Rabiner eq. 20) of one lane; fills log_alpha[:n]."""
     H = log_pi.size
-    terms = np.empty(H)
+    sources, n_sources, _, _ = _allowed_moves(log_a)
     for j in range(H):
         log_alpha[0, j] = log_pi[j] + log_b[0, j]
     for t in range(1, n):
         for j in range(H):
-            for i in range(H):
-                terms[i] = log_alpha[t - 1, i] + log_a[i, j]
-            log_alpha[t, j] = _logsumexp(terms) + log_b[t, j]
+            peak = -np.inf
+            for m in range(n_sources[j]):
+                i = sources[j, m]
+                peak = max(peak, log_alpha[t - 1, i] + log_a[i, j])
+            if peak == -np.inf:
+                log_alpha[t, j] = -np.inf
+                continue
+            total = 0.0
+            for m in range(n_sources[j]):
+                i = sources[j, m]
+                value = log_alpha[t - 1, i] + log_a[i, j]
+                if value != -np.inf:
+                    total += np.exp(value - peak)
+            log_alpha[t, j] = peak + np.log(total) + log_b[t, j]
     return _logsumexp(log_alpha[n - 1])
 
 
@@ -79,13 +113,25 @@ def _log_forward_backward_lane(log_b, log_pi, log_a, n, gamma, xi):
     log_alpha = np.empty((n, H))
     log_beta = np.empty((n, H))
     loglik = _log_forward_lane(log_b, log_pi, log_a, n, log_alpha)
-    terms = np.empty(H)
+    _, _, targets, n_targets = _allowed_moves(log_a)
     log_beta[n - 1] = 0.0
     for t in range(n - 2, -1, -1):  # Rabiner eq. 25
         for i in range(H):
-            for j in range(H):
-                terms[j] = log_a[i, j] + log_b[t + 1, j] + log_beta[t + 1, j]
-            log_beta[t, i] = _logsumexp(terms)
+            peak = -np.inf
+            for m in range(n_targets[i]):
+                j = targets[i, m]
+                peak = max(peak, log_a[i, j] + log_b[t + 1, j] + log_beta[t + 1, j])
+            if peak == -np.inf:
+                log_beta[t, i] = -np.inf
+                continue
+            total = 0.0
+            for m in range(n_targets[i]):
+                j = targets[i, m]
+                value = log_a[i, j] + log_b[t + 1, j] + log_beta[t + 1, j]
+                if value != -np.inf:
+                    total += np.exp(value - peak)
+            log_beta[t, i] = peak + np.log(total)
+    terms = np.empty(H)
     for t in range(n):
         for i in range(H):
             terms[i] = log_alpha[t, i] + log_beta[t, i]
@@ -94,7 +140,8 @@ def _log_forward_backward_lane(log_b, log_pi, log_a, n, gamma, xi):
             gamma[t, i] = np.exp(terms[i] - norm)
     for t in range(n - 1):  # Rabiner eq. 37
         for i in range(H):
-            for j in range(H):
+            for m in range(n_targets[i]):
+                j = targets[i, m]
                 xi[i, j] += np.exp(log_alpha[t, i] + log_a[i, j] + log_b[t + 1, j]
                                    + log_beta[t + 1, j] - loglik)
     return loglik
@@ -209,6 +256,110 @@ def _scaled_backward(b, a, n, alpha, gamma, counts, H):
     return True
 
 
+# ------------------------------------------------------------------ chains
+# Left-right and symmetric models move from position i only to i or i + 1: a step of their
+# recursions needs two terms per position, not H. The loops below are the scaled recursions
+# above with the structural zeros left out; the terms kept are summed in the same order, so
+# the forward variables, posteriors and log-likelihood are the same to the bit.
+@_jit
+def _chain_forward(b, log_b0, log_pi, a, n, alpha):
+    """:func:`_scaled_forward` for ``a[i, j] = 0`` unless ``j`` is ``i`` or ``i + 1``."""
+    H = log_pi.size
+    loglik = _start(log_b0, log_pi, alpha[0])
+    if not np.isfinite(loglik):
+        return loglik, True
+    total = 1.0
+    for t in range(1, n):
+        alpha[t, 0] = alpha[t - 1, 0] * a[0, 0] * b[t, 0]
+        total = alpha[t, 0]
+        for j in range(1, H):
+            alpha[t, j] = (alpha[t - 1, j - 1] * a[j - 1, j] + alpha[t - 1, j] * a[j, j]) * b[t, j]
+            total += alpha[t, j]
+        if total < RESCALE_BELOW:
+            if total < UNDERFLOW:
+                return loglik, True
+            inverse = 1.0 / total
+            for j in range(H):
+                alpha[t, j] *= inverse
+            loglik += np.log(total)
+            total = 1.0
+    return loglik + np.log(total), False
+
+
+@_jit
+def _chain_backward(b, a, n, alpha, gamma, counts):
+    """:func:`_scaled_backward` for a chain; ``counts`` gets the allowed moves only."""
+    H = alpha.shape[1]
+    beta = np.ones(H)
+    last = 0.0
+    for i in range(H):
+        last += alpha[n - 1, i]
+    for i in range(H):
+        gamma[n - 1, i] = alpha[n - 1, i] / last
+    for t in range(n - 2, -1, -1):
+        for j in range(H):
+            b[t + 1, j] *= beta[j]
+        beta_sum, norm = 0.0, 0.0
+        for i in range(H):
+            value = a[i, i] * b[t + 1, i]
+            if i + 1 < H:
+                value += a[i, i + 1] * b[t + 1, i + 1]
+            beta[i] = value
+            beta_sum += value
+            norm += alpha[t, i] * value
+        if norm < UNDERFLOW:
+            return False
+        inverse = 1.0 / norm
+        for i in range(H):
+            alpha[t, i] *= inverse
+            gamma[t, i] = alpha[t, i] * beta[i]
+        if beta_sum < RESCALE_BELOW:
+            if beta_sum < UNDERFLOW:
+                return False
+            inverse = 1.0 / beta_sum
+            for i in range(H):
+                beta[i] *= inverse
+    for t in range(n - 1):
+        for i in range(H - 1):
+            counts[i, i] += alpha[t, i] * b[t + 1, i]
+            counts[i, i + 1] += alpha[t, i] * b[t + 1, i + 1]
+        counts[H - 1, H - 1] += alpha[t, H - 1] * b[t + 1, H - 1]
+    return True
+
+
+@_jit
+def forward_backward_chain(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
+    """The forward-backward of :func:`specialised` for chains (see :func:`_chain_forward`):
+    O(H) per step instead of O(H^2), one compiled function for every H."""
+    Tp, K, S, H = log_b.shape
+    b = np.empty((Tp, H))
+    alpha = np.empty((Tp, H))
+    lane_log_b = np.empty((Tp, H))
+    counts = np.empty((H, H))
+    xi_sum[:] = 0.0
+    for k in range(K):
+        a = transmat[k]
+        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
+        counts[:] = 0.0
+        for s in range(S):
+            n = lengths[s]
+            lane_gamma = gamma[:, k, s]
+            lane_gamma[n:] = 0.0
+            _gather_lane(b_all, k, s, n, b)
+            ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+            if not failed:
+                failed = not _chain_backward(b, a, n, alpha, lane_gamma, counts)
+            if failed:
+                for t in range(n):
+                    lane_log_b[t] = log_b[t, k, s]
+                ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
+                                                xi_sum[k])
+            loglik[k, s] = ll
+        for i in range(H):
+            for j in range(H):
+                xi_sum[k, i, j] += a[i, j] * counts[i, j]
+
+
 Specialised = collections.namedtuple("Specialised", "shift_emissions forward_backward")
 
 
@@ -282,8 +433,9 @@ def specialised(H):
 
 
 @_jit
-def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
-    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``)."""
+def loglikelihood(log_b, b_all, startprob, transmat, lengths, chain, loglik):
+    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``);
+    ``chain``: every transmat[k] is a chain (see :func:`forward_backward_chain`)."""
     Tp, K, S, H = log_b.shape
     b = np.empty((Tp, H))
     alpha = np.empty((Tp, H))
@@ -294,7 +446,10 @@ def loglikelihood(log_b, b_all, startprob, transmat, lengths, loglik):
         for s in range(S):
             n = lengths[s]
             _gather_lane(b_all, k, s, n, b)
-            ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+            if chain:
+                ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+            else:
+                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
             if failed:
                 for t in range(n):
                     lane_log_b[t] = log_b[t, k, s]

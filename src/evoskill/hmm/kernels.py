@@ -13,7 +13,9 @@ Two implementations give the same results, up to round-off:
 
 * compiled kernels (numba, :mod:`evoskill.hmm._compiled`, the default): each lane's time
   loop runs inside one compiled function, over the lane's true length, compiled once per H and
-  rescaled whenever the forward or backward sum falls below ``_compiled.RESCALE_BELOW``;
+  rescaled whenever the forward or backward sum falls below ``_compiled.RESCALE_BELOW``.
+  Chains (left-right and symmetric models, see :func:`is_chain`) run recursions that leave
+  the structural zeros out, O(H) per step instead of O(H^2), with the same results;
 * the numpy recursions below: the forward recursion and the backward one (run in reversed
   time) share one Python loop, each step one matrix product and one multiplication on a
   contiguous ``(K, S, 2H)`` slab holding both, so the per-step interpreter cost is paid once
@@ -142,7 +144,8 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.loglikelihood(log_b, np.exp(log_b), startprob, transmat, lengths, loglik)
+        fast.loglikelihood(log_b, np.exp(log_b), startprob, transmat, lengths, is_chain(transmat),
+                           loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
@@ -152,6 +155,18 @@ def loglikelihood(log_b, startprob, transmat, lengths):
         loglik[k, s] = _log_forward(log_b[:, k, s].transpose(1, 0, 2),
                                     safe_log(startprob)[k], safe_log(transmat)[k])[0]
     return loglik
+
+
+def is_chain(transmat):
+    """Whether every matrix of ``transmat`` (K, H, H) allows only ``i -> i`` and ``i -> i + 1``
+    (left-right and symmetric topologies).
+
+    Baum-Welch keeps structural zeros exactly (the re-estimate of a_ij is proportional to
+    a_ij), so a chain stays a chain for the whole fit.
+    """
+    rows, columns = np.nonzero(np.any(transmat != 0.0, axis=0))
+    offsets = columns - rows
+    return bool(offsets.size and offsets.min() >= 0 and offsets.max() <= 1)
 
 
 def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
@@ -173,8 +188,12 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         b = np.exp(log_b, out=space.array("b", log_b.shape))
-        fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
-                                            loglik)
+        if is_chain(transmat):
+            fast.forward_backward_chain(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
+                                        loglik)
+        else:
+            fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma,
+                                                xi_sum, loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
