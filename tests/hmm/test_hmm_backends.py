@@ -218,9 +218,10 @@ def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
                                                        underflow=underflow)
     H = log_b.shape[-1]
     results = []
-    for kernel in (_compiled.specialised(H).forward_backward, _compiled.forward_backward_chain):
+    for chain in (False, True):
         gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
-        kernel(log_b, np.exp(log_b), startprob, transmat, lengths, gamma, xi_sum, loglik)
+        _compiled.specialised(H).forward_backward(log_b, np.exp(log_b), startprob, transmat,
+                                                  lengths, chain, gamma, xi_sum, loglik)
         results.append((gamma, xi_sum, loglik))
     (dense_gamma, dense_xi, dense_loglik), (chain_gamma, chain_xi, chain_loglik) = results
     np.testing.assert_array_equal(chain_loglik, dense_loglik)

@@ -327,39 +327,6 @@ def _chain_backward(b, a, n, alpha, gamma, counts):
     return True
 
 
-@_jit
-def forward_backward_chain(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
-    """The forward-backward of :func:`specialised` for chains (see :func:`_chain_forward`):
-    O(H) per step instead of O(H^2), one compiled function for every H."""
-    Tp, K, S, H = log_b.shape
-    b = np.empty((Tp, H))
-    alpha = np.empty((Tp, H))
-    lane_log_b = np.empty((Tp, H))
-    counts = np.empty((H, H))
-    xi_sum[:] = 0.0
-    for k in range(K):
-        a = transmat[k]
-        log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
-        counts[:] = 0.0
-        for s in range(S):
-            n = lengths[s]
-            lane_gamma = gamma[:, k, s]
-            lane_gamma[n:] = 0.0
-            _gather_lane(b_all, k, s, n, b)
-            ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
-            if not failed:
-                failed = not _chain_backward(b, a, n, alpha, lane_gamma, counts)
-            if failed:
-                for t in range(n):
-                    lane_log_b[t] = log_b[t, k, s]
-                ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
-                                                xi_sum[k])
-            loglik[k, s] = ll
-        for i in range(H):
-            for j in range(H):
-                xi_sum[k, i, j] += a[i, j] * counts[i, j]
-
-
 Specialised = collections.namedtuple("Specialised", "shift_emissions forward_backward")
 
 
@@ -374,12 +341,14 @@ def specialised(H):
     """
 
     @_jit
-    def forward_backward(log_b, b_all, startprob, transmat, lengths, gamma, xi_sum, loglik):
+    def forward_backward(log_b, b_all, startprob, transmat, lengths, chain, gamma, xi_sum,
+                         loglik):
         """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
 
         ``b_all`` is ``exp(log_b)``, which numpy computes several times faster than a scalar
-        loop.  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum (K, H, H) and loglik (K, S);
-        ``lengths`` (S,) are the true sequence lengths.
+        loop.  ``chain``: every transmat[k] is a chain, whose recursions leave the structural
+        zeros out (:func:`_chain_forward`).  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum
+        (K, H, H) and loglik (K, S); ``lengths`` (S,) are the true sequence lengths.
         """
         Tp, K, S, _ = log_b.shape
         b = np.empty((Tp, H))
@@ -396,9 +365,14 @@ def specialised(H):
                 lane_gamma = gamma[:, k, s]
                 lane_gamma[n:] = 0.0
                 _gather_lane(b_all, k, s, n, b)
-                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
-                if not failed:
-                    failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts, H)
+                if chain:
+                    ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+                    if not failed:
+                        failed = not _chain_backward(b, a, n, alpha, lane_gamma, counts)
+                else:
+                    ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+                    if not failed:
+                        failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts, H)
                 if failed:
                     for t in range(n):
                         lane_log_b[t] = log_b[t, k, s]

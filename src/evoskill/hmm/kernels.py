@@ -188,12 +188,8 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         b = np.exp(log_b, out=space.array("b", log_b.shape))
-        if is_chain(transmat):
-            fast.forward_backward_chain(log_b, b, startprob, transmat, lengths, gamma, xi_sum,
-                                        loglik)
-        else:
-            fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths, gamma,
-                                                xi_sum, loglik)
+        fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths,
+                                            is_chain(transmat), gamma, xi_sum, loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
