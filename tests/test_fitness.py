@@ -109,8 +109,21 @@ def test_selection_coherence_penalises_a_passenger_and_a_missing_group(small_rob
         for groups in [INFORMATIVE, (*INFORMATIVE, "AF"), ("SF", "SM")]
     }
     assert coherence[INFORMATIVE] > 0.5
-    assert coherence[(*INFORMATIVE, "AF")] < 0.5 * coherence[INFORMATIVE]
+    # RCA's clusters of the selection partly follow AF's own regimes, so AF is not wholly
+    # unexplained (docs/scorer.md): the penalty is clear but milder than a pure passenger's.
+    assert coherence[(*INFORMATIVE, "AF")] < 0.8 * coherence[INFORMATIVE]
     assert coherence[("SF", "SM")] < coherence[INFORMATIVE]
+
+
+def test_selection_coherence_reads_the_clusters_whatever_the_state_count(small_robonaut):
+    # A coarse model of SF and SM (2 states) hides nothing: their clusters still explain the
+    # left-out T, as they do under 8 states, and the coherence stays low at both counts.
+    settings = Settings()
+    coherence = {K: evaluate(Candidate(("SF", "SM"), K, "ergodic"), small_robonaut, settings)
+                 .metrics["selection_coherence"] for K in (2, 8)}
+    informative = evaluate(Candidate(INFORMATIVE, 6, "ergodic"), small_robonaut, settings)
+    assert abs(coherence[2] - coherence[8]) < 0.1
+    assert max(coherence.values()) < informative.metrics["selection_coherence"]
 
 
 def test_reference_groups_limit_what_the_selection_is_weighed_against(small_robonaut):

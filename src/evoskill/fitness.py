@@ -133,12 +133,7 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     features, pipeline = cache_for(dataset, settings.preprocess).features(candidate.groups)
     if not np.any(features.X.std(axis=0) > 0):
         raise Degenerate("the features are constant")
-    rca = RCA(
-        drop_threshold=candidate.drop_threshold,
-        drop_mode=candidate.drop_mode,
-        random_state=seed,
-        **settings.rca,
-    ).fit(features.X)
+    rca = fit_rca(candidate, features.X, settings)
     n_states = rca.n_clusters_ if candidate.n_states == AUTO else int(candidate.n_states)
     n_states = min(int(n_states), settings.max_states)
     if n_states < 2:
@@ -149,6 +144,16 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     loglik, gamma = model.score_samples(features.X, features.lengths)
     states, indeterminate = qs.harden_posteriors(gamma, path, settings.level, settings.margin)
     return Segmentation(features, pipeline, rca, model, states, indeterminate, gamma.sum(axis=0), loglik)
+
+
+def fit_rca(candidate: Candidate, X: np.ndarray, settings: Settings) -> RCA:
+    """RCA on the candidate's features, seeded from the run seed and the candidate."""
+    return RCA(
+        drop_threshold=candidate.drop_threshold,
+        drop_mode=candidate.drop_mode,
+        random_state=candidate_seed(settings.seed, candidate),
+        **settings.rca,
+    ).fit(X)
 
 
 def _hmm(n_states: int, candidate: Candidate, seed: int, settings: Settings) -> GaussianHMM:
@@ -186,7 +191,7 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
                                      settings.scored_folds),
     ).as_dict()
     metrics["distinctness"] = distinctness(seg)
-    gains = reference_gains(seg.states, candidate, dataset, settings)
+    gains = selection_gains(seg.rca, seg.features, candidate, dataset, settings)
     metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
 
@@ -223,8 +228,23 @@ def min_dwell_samples(dataset: Dataset, settings: Settings) -> int:
     return max(2, int(round(settings.min_dwell_s * min(rates))))
 
 
+def selection_gains(rca: RCA, features: Features, candidate: Candidate, dataset: Dataset,
+                    settings: Settings) -> dict[str, float]:
+    """The group gains the selection coherence reads: how well the candidate's RCA clusters
+    (each sample at its nearest prototype) explain each reference group.
+
+    The clusters, not the HMM's states: RCA describes the selected feature space finely
+    (10-18 prototypes on the suite's tasks) and whatever the state count, so a coarse model of
+    one group cannot hide another group that its feature space explains, and a weak
+    informative group is judged by what the selection carries, not by one state count
+    (docs/scorer.md).
+    """
+    return reference_gains(rca.predict(features.X), candidate, dataset, settings)
+
+
 def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, settings: Settings) -> dict[str, float]:
-    """How well ``states`` explain each reference group (qs.group_gains on its features)."""
+    """How well ``states`` (any labels of the samples) explain each reference group
+    (qs.group_gains on its features)."""
     names = list(dict.fromkeys([*(settings.reference_groups or dataset.group_names), *candidate.groups]))
     features, _ = cache_for(dataset, settings.preprocess).features(names)
     bounds = np.cumsum([0] + [len(dataset.groups[name]) for name in names])

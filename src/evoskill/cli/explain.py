@@ -11,7 +11,7 @@ def add_commands(commands) -> None:
     explain = add_command(
         commands, "explain", "say why a run chose its groups, states and topology",
         "Explain a run's best candidate (or an exported automaton's): what each metric contributed to "
-        "the fitness, every group's gain (how well the chosen states explain it) and whether it was "
+        "the fitness, every group's gain (how well the chosen candidate's RCA clusters explain it) and whether it was "
         "selected, the best runners-up that differ by one group or one gene (states, topology, drop rule, "
         "covariance) with "
         "the metric that fell, and the fitness against the state count for the chosen groups. Reads the "
@@ -46,7 +46,7 @@ def lines(e) -> list[str]:
     out += _table(["metric", "value", "weight", "factor", "log term"],
                   [[c.metric, f"{c.value:.4f}", f"{c.weight:g}", f"{c.factor:.4f}", f"{c.term:.4f}"]
                    for c in e.contributions])
-    out += ["", f"Group gains (how well the chosen states explain each group; selection coherence "
+    out += ["", f"Group gains (how well the chosen clusters explain each group; selection coherence "
                 f"{e.selection_coherence:.4f}):"]
     out += _table(["group", "gain", "ratio", "selected", ""],
                   [[g.group, f"{g.gain:.4f}", f"{g.ratio:.4f}", "yes" if g.selected else "no",

@@ -4,8 +4,9 @@
   (evoskill.qs.combine), so ``log fitness = sum_i w_i log m_i / sum w``. Each metric's term
   ``w_i log m_i / sum w`` (<= 0) is what it costs, and ``factor = exp(term)``: the fitness
   is the product of the factors, and it would be ``fitness / factor`` were that metric 1.
-- Group gains (evoskill.qs.group_gains): how well the chosen states explain each reference
-  group, its ratio to the best explained group, and whether it is selected. The selection
+- Group gains (evoskill.fitness.selection_gains): how well the chosen candidate's RCA
+  clusters explain each reference group, its ratio to the best explained group, and whether
+  it is selected. The selection
   coherence is the smallest of the ratios of the selected groups and of ``1 - ratio`` of the
   left-out ones; the group that sets it is marked ``binding``.
 - Runners-up: the best evaluated candidates that differ from the chosen one by one group
@@ -15,8 +16,8 @@
   with the chosen groups.
 
 Only evaluations the run already made are read (all of evaluations.csv, as the report does);
-the gains need one segmentation of the chosen candidate, taken from the exported automaton
-when there is one (no fitting) or fitted anew.
+the gains need the chosen candidate's RCA clusters, fitted anew (seeded as in the search, so
+they are the clusters its score read; no HMM is fitted).
 """
 
 from __future__ import annotations
@@ -26,12 +27,11 @@ import os
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
-import numpy as np
-
 from evoskill import fitness, qs
 from evoskill.data import Dataset, load_dataset
 from evoskill.candidate import GENES, Candidate
 from evoskill.errors import EvoskillError
+from evoskill.feature_cache import cache_for
 from evoskill.fitness import Score, Settings
 
 RUNNERS_UP_PER_CHANGE = 3
@@ -117,13 +117,9 @@ def explain(target: str | os.PathLike, dataset: str | os.PathLike | Dataset | No
         e.score for _, e in folder.read_evaluations(folder.checkpoint()[0]["evaluations"]) if e.full
     ]
     chosen = _chosen(folder, automaton, scores)
-    if automaton is not None and automaton.candidate != chosen.candidate:
-        automaton = None  # exported from another candidate than the run's best: do not use its states
     settings = folder.spec().settings() if folder is not None else _settings(automaton.settings)
     data = _dataset(dataset, folder)
-    states = (np.concatenate(list(automaton.sequences.values())) if automaton is not None
-              else _segment(chosen.candidate, data, settings))
-    gains = fitness.reference_gains(states, chosen.candidate, data, settings)
+    gains = _selection_gains(chosen.candidate, data, settings)
     return Explanation(
         source=str(path), key=chosen.candidate.key(), groups=chosen.candidate.groups,
         n_states=chosen.candidate.n_states, fitted_states=chosen.n_states, topology=chosen.candidate.topology,
@@ -168,11 +164,11 @@ def _dataset(dataset, folder) -> Dataset:
     return load_dataset(dataset)
 
 
-def _segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> np.ndarray:
-    try:
-        return fitness.segment(candidate, dataset, settings).states
-    except fitness.Degenerate as reason:
-        raise EvoskillError(f"candidate {candidate.key()} gives no segmentation: {reason}") from None
+def _selection_gains(candidate: Candidate, dataset: Dataset, settings: Settings) -> dict[str, float]:
+    """The group gains the candidate's selection coherence read (its RCA clusters)."""
+    features, _ = cache_for(dataset, settings.preprocess).features(candidate.groups)
+    rca = fitness.fit_rca(candidate, features.X, settings)
+    return fitness.selection_gains(rca, features, candidate, dataset, settings)
 
 
 # -- the parts ------------------------------------------------------------------------------

@@ -150,7 +150,7 @@ def automaton_graph(names: Sequence[str], stay: np.ndarray, leave: np.ndarray, s
 
 
 def group_gains(groups: Sequence[str], gains: Sequence[float], selected: Sequence[bool]) -> bytes:
-    """One bar per reference group: how well the chosen states explain it; selected ones filled."""
+    """One bar per reference group: how well the chosen candidate's clusters explain it; selected ones filled."""
     fig, ax = plt.subplots(figsize=(1.5 + 0.6 * len(groups), 3))
     colors = ["tab:blue" if s else "white" for s in selected]
     ax.bar(range(len(groups)), gains, color=colors, edgecolor="tab:blue")

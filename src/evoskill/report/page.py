@@ -160,7 +160,7 @@ def _why(e: Explanation) -> str:
               f"geometric mean); most costly first."),
         table([{"metric": c.metric, "value": c.value, "weight": c.weight, "factor": c.factor, "log term": c.term}
                for c in e.contributions]),
-        _note(f"Group gains: how well the chosen states explain each group; selection coherence "
+        _note(f"Group gains: how well the chosen clusters explain each group; selection coherence "
               f"{e.selection_coherence:.4f}, set by the marked group."),
         _img(figures.group_gains([g.group for g in e.gains], [g.gain for g in e.gains], [g.selected for g in e.gains]),
              "group gains"),
