@@ -3,7 +3,8 @@
 The thesis chose sensor groups by hand (thesis 4.3): the groups whose clusters carry the task.
 Without labels, a segmentation can still say which groups it explains. A group that the states
 explain as well as the best explained group belongs to the skill; a group they hardly explain
-does not. A good candidate selects exactly the groups its own states explain.
+does not. A good candidate selects exactly the groups its own segmentation explains (the
+search passes its RCA clusters, evoskill.fitness.selection_gains).
 """
 
 from __future__ import annotations
@@ -45,15 +46,16 @@ def group_gains(states, X, groups: dict[str, slice | list[int]]) -> dict[str, fl
 
 
 def selection_coherence(gains: dict[str, float], selected) -> float:
-    """Does the selection hold exactly the groups the states explain?  In [0, 1].
+    """Does the selection hold exactly the groups the segmentation explains?  In [0, 1].
 
     With ``r_g = G_g / max_h G_h`` (each group's gain relative to the best explained group),
 
         coherence = min( min_{g selected} r_g ,  min_{g left out} (1 - r_g) )
 
     1 when every selected group is explained as well as the best and the left-out groups not
-    at all; low when a selected group is a passenger the states do not explain, or when a
-    left-out group is explained nearly as well as the selected ones (it belongs to the skill).
+    at all; low when a selected group is a passenger the segmentation does not explain, or
+    when a left-out group is explained nearly as well as the selected ones (it belongs to the
+    skill).
     """
     selected = set(selected)
     unknown = selected - set(gains)

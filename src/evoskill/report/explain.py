@@ -6,9 +6,9 @@
   is the product of the factors, and it would be ``fitness / factor`` were that metric 1.
 - Group gains (evoskill.fitness.selection_gains): how well the chosen candidate's RCA
   clusters explain each reference group, its ratio to the best explained group, and whether
-  it is selected. The selection
-  coherence is the smallest of the ratios of the selected groups and of ``1 - ratio`` of the
-  left-out ones; the group that sets it is marked ``binding``.
+  it is selected. The selection coherence is the smallest of the ratios of the selected
+  groups and of ``1 - ratio`` of the left-out ones; the group that sets it is marked
+  ``binding``.
 - Runners-up: the best evaluated candidates that differ from the chosen one by one group
   or one gene (evoskill.candidate.GENES: the state count, the topology, RCA's drop rule,
   the covariance), and the metric that fell the most (in log terms) for each.
