@@ -260,7 +260,10 @@ def _scaled_backward(b, a, n, alpha, gamma, counts, H):
 # Left-right and symmetric models move from position i only to i or i + 1: a step of their
 # recursions needs two terms per position, not H. The loops below are the scaled recursions
 # above with the structural zeros left out; the terms kept are summed in the same order, so
-# the forward variables, posteriors and log-likelihood are the same to the bit.
+# the forward variables, posteriors and log-likelihood are the same to the bit. Their rescaling
+# tails repeat the dense ones on purpose: moved into shared inlined helpers, both the dense and
+# the chain kernels ran about half as fast (measured: ergodic H = 6, 0.90 -> 1.72 ms; left-right
+# H = 6, 0.78 -> 1.41 ms per pass over 45 x 600 samples).
 @_jit
 def _chain_forward(b, log_b0, log_pi, a, n, alpha):
     """:func:`_scaled_forward` for ``a[i, j] = 0`` unless ``j`` is ``i`` or ``i + 1``."""
