@@ -162,6 +162,52 @@ def test_both_implementations_flag_underflow_alike():
     from evoskill.hmm import _compiled
 
     assert _compiled.UNDERFLOW == kernels.UNDERFLOW
+    assert _compiled.LOG_SAFE_MARGIN == kernels.LOG_SAFE_MARGIN
+
+
+def _exact_left_right(means, X):
+    """Log-likelihood and posteriors of a 1-D left-right chain (a_ii = a_i,i+1 = 1/2, unit
+    variances) by the log-space recursions, written out here independently."""
+    from scipy.special import logsumexp
+    from scipy.stats import norm
+
+    H = len(means)
+    log_a = np.full((H, H), -np.inf)
+    for i in range(H - 1):
+        log_a[i, i] = log_a[i, i + 1] = np.log(0.5)
+    log_a[-1, -1] = 0.0
+    log_b = norm.logpdf(X, np.asarray(means)[None, :], 1.0)
+    log_alpha = np.empty_like(log_b)
+    log_beta = np.zeros_like(log_b)
+    log_alpha[0] = np.where(np.arange(H) == 0, 0.0, -np.inf) + log_b[0]
+    for t in range(1, len(X)):
+        log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_a, axis=0) + log_b[t]
+    for t in range(len(X) - 2, -1, -1):
+        log_beta[t] = logsumexp(log_a + (log_b[t + 1] + log_beta[t + 1])[None, :], axis=1)
+    loglik = logsumexp(log_alpha[-1])
+    return loglik, np.exp(log_alpha + log_beta - loglik)
+
+
+@pytest.mark.parametrize("backend", kernels.BACKENDS)
+def test_a_chain_path_dropped_below_the_double_range_is_not_lost(backend):
+    """At the third sample the chain's best path sits in a position 1180 nats worse than the
+    other (its emission is 0 in doubles); the path kept instead explains every later sample
+    poorly, but never so badly that a sum underflows. The scaled recursion used to follow the
+    kept path and returned a log-likelihood 92 nats too low, with wrong posteriors."""
+    means = [-26.0, -7.0]
+    X = np.array([13.0, 28.0, -35.0, -31.0, -33.0, 38.0, 25.0, 25.0, 50.0, 15.0, -16.0])[:, None]
+    model = GaussianHMM(2, topology="left-right")
+    model.startprob_, model.transmat_ = np.array([1.0, 0.0]), np.array([[0.5, 0.5], [0.0, 1.0]])
+    model.means_, model.covars_, model.n_features_in_ = np.array(means)[:, None], np.ones((2, 1)), 1
+    loglik, gamma = _exact_left_right(means, X)
+    kernels.BACKEND = backend
+    try:
+        assert model.score(X) == pytest.approx(loglik, rel=1e-12)
+        scored, posteriors = model.score_samples(X)
+    finally:
+        kernels.BACKEND = "numba"
+    assert scored == pytest.approx(loglik, rel=1e-12)
+    np.testing.assert_allclose(posteriors, gamma, atol=1e-10)
 
 
 def test_compiled_kernels_use_one_thread():

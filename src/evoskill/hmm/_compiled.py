@@ -32,6 +32,22 @@ UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must no
 # UNDERFLOW.  Neither can overflow: emissions are at most 1 and transition rows sum to 1, so
 # the forward sum and the largest backward variable never grow.
 RESCALE_BELOW = 1e-20
+# The scaled recursions lose what falls below the double range: an emission below e^-745 is 0,
+# one below e^-700 is raised to e^-700 (kernels.EXP_FLOOR), products of subnormals round. Per
+# step, that changes a forward variable by at most H * 1e-303 of the mass carried into the step
+# (RESCALE_BELOW bounds that mass from below). In an ergodic model such a loss never matters:
+# a path can leave a poorly explained state at once. In a chain (or a fitted model whose
+# transitions have vanished) a path dropped at step t can be the only one that explains the
+# samples after t, and the scaled recursion then follows a far less likely path without any
+# sum underflowing. So a lane is recomputed in log space when, at some step, the carried mass
+# times the best backward variable exceeds the posterior normaliser by PRECISION_LIMIT: then
+# what was dropped could weigh more than 1e-13 of the likelihood (for H <= 100 and up to 1e6
+# steps).
+PRECISION_LIMIT = 1e280
+# Without a backward pass (loglikelihood), the unscaled forward and backward variables are at
+# most 1 (emissions shifted to at most 1), so the loss is at most n H^2 1e-303 of the likelihood
+# e^loglik: below 1e-13 of it when loglik >= log(n H^2) + LOG_SAFE_MARGIN.
+LOG_SAFE_MARGIN = np.log(1e-290)
 
 
 def _jit(function, **options):
@@ -185,8 +201,9 @@ def _gather_lane(values, k, s, n, lane):
 
 
 @_inline
-def _scaled_forward(b, log_b0, log_pi, a, n, alpha, H):
-    """Scaled forward recursion (Rabiner eqs. 19-20, 91-92) over alpha[:n].
+def _scaled_forward(b, log_b0, log_pi, a, n, alpha, carried, H):
+    """Scaled forward recursion (Rabiner eqs. 19-20, 91-92) over alpha[:n]; carried[t] is
+    the mass of alpha[t - 1] in the scale of alpha[t] (see PRECISION_LIMIT).
 
     Returns the log-likelihood and whether a sum underflowed.
     """
@@ -195,6 +212,7 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha, H):
         return loglik, True
     total = 1.0
     for t in range(1, n):
+        carried[t] = total
         total = 0.0
         for j in range(H):
             predicted = 0.0
@@ -209,38 +227,42 @@ def _scaled_forward(b, log_b0, log_pi, a, n, alpha, H):
             for j in range(H):
                 alpha[t, j] *= inverse
             loglik += np.log(total)
+            carried[t] *= inverse
             total = 1.0
     return loglik + np.log(total), False
 
 
 @_inline
-def _scaled_backward(b, a, n, alpha, gamma, counts, H):
+def _scaled_backward(b, a, n, alpha, carried, gamma, counts, H):
     """Backward recursion, posteriors gamma[:n] and the transition counts
     sum_t alpha_t(i) u_{t+1}(j) / norm_t added to ``counts`` (times a_ij gives xi, eq. 37).
 
     Overwrites alpha[t] with alpha_t / norm_t and b[t + 1] with u_{t+1}, so that the counts
-    are one matrix product.  Returns False if a normaliser underflowed (``counts`` is then
-    left unchanged).
+    are one matrix product.  Returns False if a normaliser underflowed or the scaled
+    recursions may have lost precision (PRECISION_LIMIT; ``counts`` is then left unchanged).
     """
     beta = np.ones(H)
     last = 0.0
     for i in range(H):
         last += alpha[n - 1, i]
+    if n > 1 and carried[n - 1] > PRECISION_LIMIT * last:
+        return False
     for i in range(H):
         gamma[n - 1, i] = alpha[n - 1, i] / last
     for t in range(n - 2, -1, -1):
         # beta_t = A u_{t+1}, u_{t+1} = b_{t+1} * beta_{t+1}  (Rabiner eq. 25)
         for j in range(H):
             b[t + 1, j] *= beta[j]
-        beta_sum, norm = 0.0, 0.0
+        beta_sum, norm, beta_max = 0.0, 0.0, 0.0
         for i in range(H):
             value = 0.0
             for j in range(H):
                 value += a[i, j] * b[t + 1, j]
             beta[i] = value
             beta_sum += value
+            beta_max = max(beta_max, value)
             norm += alpha[t, i] * value
-        if norm < UNDERFLOW:
+        if norm < UNDERFLOW or (t > 0 and carried[t] * beta_max > PRECISION_LIMIT * norm):
             return False
         inverse = 1.0 / norm
         for i in range(H):
@@ -265,7 +287,7 @@ def _scaled_backward(b, a, n, alpha, gamma, counts, H):
 # the chain kernels ran about half as fast (measured: ergodic H = 6, 0.90 -> 1.72 ms; left-right
 # H = 6, 0.78 -> 1.41 ms per pass over 45 x 600 samples).
 @_jit
-def _chain_forward(b, log_b0, log_pi, a, n, alpha):
+def _chain_forward(b, log_b0, log_pi, a, n, alpha, carried):
     """:func:`_scaled_forward` for ``a[i, j] = 0`` unless ``j`` is ``i`` or ``i + 1``."""
     H = log_pi.size
     loglik = _start(log_b0, log_pi, alpha[0])
@@ -273,6 +295,7 @@ def _chain_forward(b, log_b0, log_pi, a, n, alpha):
         return loglik, True
     total = 1.0
     for t in range(1, n):
+        carried[t] = total
         alpha[t, 0] = alpha[t - 1, 0] * a[0, 0] * b[t, 0]
         total = alpha[t, 0]
         for j in range(1, H):
@@ -285,32 +308,36 @@ def _chain_forward(b, log_b0, log_pi, a, n, alpha):
             for j in range(H):
                 alpha[t, j] *= inverse
             loglik += np.log(total)
+            carried[t] *= inverse
             total = 1.0
     return loglik + np.log(total), False
 
 
 @_jit
-def _chain_backward(b, a, n, alpha, gamma, counts):
+def _chain_backward(b, a, n, alpha, carried, gamma, counts):
     """:func:`_scaled_backward` for a chain; ``counts`` gets the allowed moves only."""
     H = alpha.shape[1]
     beta = np.ones(H)
     last = 0.0
     for i in range(H):
         last += alpha[n - 1, i]
+    if n > 1 and carried[n - 1] > PRECISION_LIMIT * last:
+        return False
     for i in range(H):
         gamma[n - 1, i] = alpha[n - 1, i] / last
     for t in range(n - 2, -1, -1):
         for j in range(H):
             b[t + 1, j] *= beta[j]
-        beta_sum, norm = 0.0, 0.0
+        beta_sum, norm, beta_max = 0.0, 0.0, 0.0
         for i in range(H):
             value = a[i, i] * b[t + 1, i]
             if i + 1 < H:
                 value += a[i, i + 1] * b[t + 1, i + 1]
             beta[i] = value
             beta_sum += value
+            beta_max = max(beta_max, value)
             norm += alpha[t, i] * value
-        if norm < UNDERFLOW:
+        if norm < UNDERFLOW or (t > 0 and carried[t] * beta_max > PRECISION_LIMIT * norm):
             return False
         inverse = 1.0 / norm
         for i in range(H):
@@ -357,6 +384,7 @@ def specialised(H):
         b = np.empty((Tp, H))
         alpha = np.empty((Tp, H))
         lane_log_b = np.empty((Tp, H))
+        carried = np.empty(Tp)
         counts = np.empty((H, H))
         xi_sum[:] = 0.0
         for k in range(K):
@@ -369,13 +397,14 @@ def specialised(H):
                 lane_gamma[n:] = 0.0
                 _gather_lane(b_all, k, s, n, b)
                 if chain:
-                    ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+                    ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
                     if not failed:
-                        failed = not _chain_backward(b, a, n, alpha, lane_gamma, counts)
+                        failed = not _chain_backward(b, a, n, alpha, carried, lane_gamma, counts)
                 else:
-                    ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+                    ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried, H)
                     if not failed:
-                        failed = not _scaled_backward(b, a, n, alpha, lane_gamma, counts, H)
+                        failed = not _scaled_backward(b, a, n, alpha, carried, lane_gamma, counts,
+                                                      H)
                 if failed:
                     for t in range(n):
                         lane_log_b[t] = log_b[t, k, s]
@@ -412,11 +441,19 @@ def specialised(H):
 @_jit
 def loglikelihood(log_b, b_all, startprob, transmat, lengths, chain, loglik):
     """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``);
-    ``chain``: every transmat[k] is a chain (see :func:`forward_backward_chain`)."""
+    ``chain``: every transmat[k] is a chain (see :func:`_chain_forward`).
+
+    A lane whose log-likelihood is too low for the scaled recursion's losses to be negligible
+    whatever the backward variables (LOG_SAFE_MARGIN) is checked by a backward pass, and
+    recomputed in log space if that finds a possible loss (PRECISION_LIMIT).
+    """
     Tp, K, S, H = log_b.shape
     b = np.empty((Tp, H))
     alpha = np.empty((Tp, H))
     lane_log_b = np.empty((Tp, H))
+    carried = np.empty(Tp)
+    scratch_gamma = np.empty((Tp, H))
+    scratch_counts = np.empty((H, H))
     for k in range(K):
         a = transmat[k]
         log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
@@ -424,9 +461,16 @@ def loglikelihood(log_b, b_all, startprob, transmat, lengths, chain, loglik):
             n = lengths[s]
             _gather_lane(b_all, k, s, n, b)
             if chain:
-                ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha)
+                ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
             else:
-                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, H)
+                ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried, H)
+            if not failed and ll < np.log(n * H * H) + LOG_SAFE_MARGIN:
+                if chain:
+                    failed = not _chain_backward(b, a, n, alpha, carried, scratch_gamma,
+                                                 scratch_counts)
+                else:
+                    failed = not _scaled_backward(b, a, n, alpha, carried, scratch_gamma,
+                                                  scratch_counts, H)
             if failed:
                 for t in range(n):
                     lane_log_b[t] = log_b[t, k, s]

@@ -48,6 +48,18 @@ TINY = np.finfo(float).tiny
 # with a threshold there the exact log-space lanes took 60 % of such an evaluation.
 UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
+# The compiled kernels take exp(max(log_b, EXP_FLOOR)): numpy's exp is several times slower
+# on arguments whose result underflows, and a third of the emissions of a fitted model often
+# lie below -745 nats (measured: 1.24 against 0.4 ms for a 724 x 45 x 8 block).  The floor's
+# e^-700 (1e-304) weighs less than 1e-24 of a step's sum in any lane above UNDERFLOW; the
+# lanes below it are recomputed in log space from the exact log_b.
+EXP_FLOOR = -700.0
+# Losses below the double range (a dropped or floored emission, a rounded subnormal) change a
+# step's forward variables by at most H^2 1e-303 of the unscaled mass, itself at most 1: a lane
+# whose log-likelihood (shifts excluded) is below log(n H^2) + LOG_SAFE_MARGIN might have lost
+# more than 1e-13 of its likelihood. The numpy recursions recompute such lanes in log space; the
+# compiled ones check them further by their backward variables (_compiled.PRECISION_LIMIT).
+LOG_SAFE_MARGIN = np.log(1e-290)
 
 
 def last_axis_max(values):
@@ -144,17 +156,28 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.loglikelihood(log_b, np.exp(log_b), startprob, transmat, lengths, is_chain(transmat),
-                           loglik)
+        fast.loglikelihood(log_b, floored_exp(log_b, np.empty(log_b.shape)), startprob, transmat,
+                           lengths, is_chain(transmat), loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
                               transmat, n_chains=1)
+    failed |= _may_have_lost(loglik, lengths, log_b.shape[-1])
     if failed.any():
         k, s = np.nonzero(failed)
         loglik[k, s] = _log_forward(log_b[:, k, s].transpose(1, 0, 2),
                                     safe_log(startprob)[k], safe_log(transmat)[k])[0]
     return loglik
+
+
+def _may_have_lost(loglik, lengths, H):
+    """Lanes (K, S) whose scaled recursion may have lost more than 1e-13 of the likelihood."""
+    return loglik < np.log(np.asarray(lengths) * H * H) + LOG_SAFE_MARGIN
+
+
+def floored_exp(log_b, out):
+    """exp(max(log_b, EXP_FLOOR)) into ``out``."""
+    return np.exp(np.maximum(log_b, EXP_FLOOR, out=out), out=out)
 
 
 def is_chain(transmat):
@@ -187,7 +210,7 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         gamma = space.array("gamma", log_b.shape)
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        b = np.exp(log_b, out=space.array("b", log_b.shape))
+        b = floored_exp(log_b, space.array("b", log_b.shape))
         fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths,
                                             is_chain(transmat), gamma, xi_sum, loglik)
         return Posteriors(loglik, gamma, xi_sum)
@@ -203,6 +226,7 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
     both[:, H:, H:] = transmat.transpose(0, 2, 1)
     after, before = space.array("after", paired.shape), space.array("before", paired.shape)
     loglik, failed = _recurse(after, before, log_b[0], paired, startprob, both, n_chains=2)
+    failed |= _may_have_lost(loglik, lengths, H)
     alpha, beta = after[..., :H], before[::-1, ..., H:]
     gamma = np.multiply(alpha, beta, out=space.array("gamma", log_b.shape))
     norm = last_axis_sum(gamma)
