@@ -4,8 +4,9 @@ Same inputs and results as the numpy recursions of :mod:`evoskill.hmm.kernels` (
 the layout, padding and emission shift).  Lanes (restart, sequence) are processed one after
 the other, each over its true length only; both recursions are rescaled (Rabiner 1989,
 sec. V.A) whenever their sum falls below ``RESCALE_BELOW``, the backward one by its own sum,
-so neither can overflow.  A lane whose sum or posterior normaliser falls below ``UNDERFLOW``
-is recomputed in log space, which is exact for any range; the log-space recursions sum over
+so neither can overflow.  A lane whose sum or posterior normaliser falls below ``UNDERFLOW``,
+or that may have lost a path below the double range (``PRECISION_LIMIT``), is recomputed in
+log space, which is exact for any range; the log-space recursions sum over
 the allowed moves only (finite log transitions), so a chain's lane costs O(H) per step there
 too.
 

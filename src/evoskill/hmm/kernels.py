@@ -7,7 +7,9 @@ shifted per sample by their maximum over states (``log_b <= 0``, the caller adds
 back to the log-likelihood), so with scaling (Rabiner 1989, sec. V.A) the forward mass only
 shrinks between rescalings.  A lane whose mass falls below ``UNDERFLOW`` between rescalings
 -- e.g. a sequence that no allowed path explains -- is flagged and recomputed in log space,
-which is exact for any range.
+which is exact for any range.  So is a lane that may have lost a path below the double range
+without any sum underflowing (``LOG_SAFE_MARGIN``, ``_compiled.PRECISION_LIMIT``): in a chain,
+a path dropped at one step can be the only one that explains the samples after it.
 
 Two implementations give the same results, up to round-off:
 
