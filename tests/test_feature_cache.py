@@ -57,3 +57,21 @@ def test_one_cache_per_dataset_and_overrides_that_goes_with_the_dataset():
     del data
     gc.collect()
     assert key not in feature_cache._caches
+
+
+def test_derived_values_are_computed_once_and_the_oldest_dropped_beyond_the_limit(wiping, monkeypatch):
+    monkeypatch.setattr(feature_cache, "DERIVED_KEPT", 2)
+    cache, calls = FeatureCache(wiping, {}), []
+
+    def compute(value):
+        calls.append(value)
+        return [value]
+
+    first = cache.derived("a", lambda: compute("a"))
+    assert cache.derived("a", lambda: compute("again")) is first
+    cache.derived("b", lambda: compute("b"))
+    cache.derived("a", lambda: compute("again"))  # "a" is now the most recent
+    cache.derived("c", lambda: compute("c"))  # drops "b", the least recent
+    cache.derived("a", lambda: compute("again"))
+    cache.derived("b", lambda: compute("b again"))
+    assert calls == ["a", "b", "c", "b again"]

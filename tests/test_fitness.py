@@ -6,8 +6,8 @@ from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
 from evoskill import qs
-from evoskill.fitness import (Candidate, Settings, candidate_seed, distinctness, evaluate, gaussian_loglik, heldout_gain,
-                             structure_states)
+from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_seed, distinctness, evaluate,
+                             gaussian_loglik, heldout_gain, structure_states)
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
 
@@ -28,6 +28,25 @@ def test_candidate_seed_depends_on_run_seed_and_candidate_only():
     assert candidate_seed(0, a) != candidate_seed(1, a)
     assert candidate_seed(0, a) != candidate_seed(0, Candidate(("SF", "SM"), 5, "ergodic"))
     assert 0 <= candidate_seed(123, a) < 2**32
+
+
+def test_the_clustering_seed_reads_only_the_genes_rca_reads():
+    a = Candidate(("SF", "SM"), 6, "ergodic")
+    for same in (Candidate(("SF", "SM"), 3, "symmetric"), Candidate(("SF", "SM"), "auto", covariance="full")):
+        assert clustering_seed(0, same) == clustering_seed(0, a)
+    for other in (Candidate(("SF", "T"), 6), Candidate(("SF", "SM"), 6, drop_threshold=3.0),
+                  Candidate(("SF", "SM"), 6, drop_mode="soft")):
+        assert clustering_seed(0, other) != clustering_seed(0, a)
+    assert clustering_seed(1, a) != clustering_seed(0, a)
+
+
+def test_one_subsets_selection_coherence_is_the_same_at_every_state_count(small_robonaut):
+    """RCA reads the groups and the drop rule only, so the coherence of a subset cannot move
+    with the state count or the topology (it did by chance with the candidate's own seed)."""
+    scores = [evaluate(Candidate(("SF", "SM"), k, topology), small_robonaut, Settings())
+              for k in (3, 4, 5) for topology in ("ergodic", "symmetric")]
+    assert all(score.ok for score in scores), [score.failure for score in scores]
+    assert len({score.metrics["selection_coherence"] for score in scores}) == 1
 
 
 def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):

@@ -12,12 +12,16 @@ from __future__ import annotations
 
 import json
 import weakref
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Sequence
 
 import numpy as np
 
 from evoskill.data import Dataset
 from evoskill.preprocess import Features, Preprocessor
+
+
+DERIVED_KEPT = 64  # RCA clusterings of subsets: a few hundred kB each
 
 
 class FeatureCache:
@@ -28,6 +32,7 @@ class FeatureCache:
         self._dataset = weakref.ref(dataset)
         self.overrides = dict(overrides)
         self._blocks: dict[str, tuple[Features, Preprocessor]] = {}
+        self._derived: OrderedDict = OrderedDict()
 
     @property
     def dataset(self) -> Dataset:
@@ -46,6 +51,18 @@ class FeatureCache:
         first = blocks[0][0]
         X = np.hstack([f.X for f, _ in blocks])
         return Features(X, first.lengths, first.keys, first.positions, first.labels), pipeline
+
+    def derived(self, key: Hashable, compute: Callable[[], object]):
+        """What ``compute()`` derives from these features (RCA's clustering of a subset), kept
+        for the last DERIVED_KEPT keys: a search evaluates one subset at many state counts and
+        topologies. ``compute`` must be deterministic, so a kept value equals a new one."""
+        if key in self._derived:
+            self._derived.move_to_end(key)
+            return self._derived[key]
+        value = self._derived[key] = compute()
+        if len(self._derived) > DERIVED_KEPT:
+            self._derived.popitem(last=False)
+        return value
 
     def _block(self, group: str) -> tuple[Features, Preprocessor]:
         if group not in self._blocks:

@@ -8,6 +8,7 @@ degenerate) comes back as a failed :class:`Score` with its reason, never as an e
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 import warnings
 from dataclasses import dataclass, field, replace
@@ -81,8 +82,24 @@ class Score:
 
 def candidate_seed(run_seed: int, candidate: Candidate) -> int:
     """A 32-bit seed from the run seed and the candidate's key: the same in every process."""
-    digest = hashlib.blake2b(f"{run_seed}|{candidate.key()}".encode(), digest_size=4).digest()
-    return int.from_bytes(digest, "little")
+    return _seed(f"{run_seed}|{candidate.key()}")
+
+
+def clustering_seed(run_seed: int, candidate: Candidate) -> int:
+    """RCA's seed: from the run seed and the genes RCA reads (the groups and the drop rule).
+
+    Candidates that differ only in the state count, topology or covariance share one
+    clustering, so the metrics read from it (the selection coherence) do not change with the
+    state count by chance: with the candidate's own seed, the coherence of one group subset
+    moved by up to 0.06 between neighbouring state counts, which on the suite's fixed-groups
+    curves decided the state count of several tasks (docs/scorer.md).
+    """
+    groups = "+".join(candidate.groups)
+    return _seed(f"{run_seed}|rca|{groups}|{candidate.drop_threshold:g}/{candidate.drop_mode}")
+
+
+def _seed(text: str) -> int:
+    return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=4).digest(), "little")
 
 
 def evaluate(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -130,10 +147,13 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     likelihood is kept: one start alone often ends in a poor local optimum.
     """
     seed = candidate_seed(settings.seed, candidate)
-    features, pipeline = cache_for(dataset, settings.preprocess).features(candidate.groups)
+    cache = cache_for(dataset, settings.preprocess)
+    features, pipeline = cache.features(candidate.groups)
     if not np.any(features.X.std(axis=0) > 0):
         raise Degenerate("the features are constant")
-    rca = fit_rca(candidate, features.X, settings)
+    key = ("rca", clustering_seed(settings.seed, candidate), candidate.groups, candidate.drop_threshold,
+           candidate.drop_mode, json.dumps(settings.rca, sort_keys=True))
+    rca = cache.derived(key, lambda: _slim(fit_rca(candidate, features.X, settings)))
     n_states = rca.n_clusters_ if candidate.n_states == AUTO else int(candidate.n_states)
     n_states = min(int(n_states), settings.max_states)
     if n_states < 2:
@@ -147,13 +167,20 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
 
 
 def fit_rca(candidate: Candidate, X: np.ndarray, settings: Settings) -> RCA:
-    """RCA on the candidate's features, seeded from the run seed and the candidate."""
+    """RCA on the candidate's features, seeded by :func:`clustering_seed`."""
     return RCA(
         drop_threshold=candidate.drop_threshold,
         drop_mode=candidate.drop_mode,
-        random_state=candidate_seed(settings.seed, candidate),
+        random_state=clustering_seed(settings.seed, candidate),
         **settings.rca,
     ).fit(X)
+
+
+def _slim(rca: RCA) -> RCA:
+    """``rca`` without its per-sample memberships and labels of the training data (the search
+    reads only the prototypes, and a kept clustering must stay small)."""
+    del rca.memberships_, rca.labels_
+    return rca
 
 
 def _hmm(n_states: int, candidate: Candidate, seed: int, settings: Settings) -> GaussianHMM:
