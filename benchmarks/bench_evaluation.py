@@ -37,6 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from evoskill.data import Dataset, load_dataset
 from evoskill.data.model import Recording
+from evoskill.feature_cache import cache_for
 from evoskill.fitness import Candidate, Settings, evaluate
 from evoskill.hmm import GaussianHMM, kernels
 from evoskill.preprocess import Preprocessor
@@ -111,6 +112,7 @@ def compare(label, dataset, candidate, repeat):
     def with_backend(backend):
         def run():
             kernels.BACKEND = backend
+            cache_for(dataset, settings.preprocess).forget_derived()  # time RCA every round
             try:
                 return evaluate(candidate, dataset, settings)
             finally:

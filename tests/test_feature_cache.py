@@ -75,3 +75,6 @@ def test_derived_values_are_computed_once_and_the_oldest_dropped_beyond_the_limi
     cache.derived("a", lambda: compute("again"))
     cache.derived("b", lambda: compute("b again"))
     assert calls == ["a", "b", "c", "b again"]
+    cache.forget_derived()
+    cache.derived("a", lambda: compute("a after forgetting"))
+    assert calls[-1] == "a after forgetting"

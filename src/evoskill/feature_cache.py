@@ -64,6 +64,10 @@ class FeatureCache:
             self._derived.popitem(last=False)
         return value
 
+    def forget_derived(self) -> None:
+        """Drop every kept derived value (a benchmark timing one whole evaluation does)."""
+        self._derived.clear()
+
     def _block(self, group: str) -> tuple[Features, Preprocessor]:
         if group not in self._blocks:
             pipeline = Preprocessor.for_groups(self.dataset, [group], **self.overrides)
