@@ -91,8 +91,8 @@ def clustering_seed(run_seed: int, candidate: Candidate) -> int:
     Candidates that differ only in the state count, topology or covariance share one
     clustering, so the metrics read from it (the selection coherence) do not change with the
     state count by chance: with the candidate's own seed, the coherence of one group subset
-    moved by up to 0.06 between neighbouring state counts, which on the suite's fixed-groups
-    curves decided the state count of several tasks (docs/scorer.md).
+    moved by up to 0.09 between neighbouring state counts on the suite's fixed-groups curves,
+    as much as the likelihood moves over the whole range of counts (docs/scorer.md).
     """
     groups = "+".join(candidate.groups)
     return _seed(f"{run_seed}|rca|{groups}|{candidate.drop_threshold:g}/{candidate.drop_mode}")

@@ -52,9 +52,9 @@ UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
 # The compiled kernels take exp(max(log_b, EXP_FLOOR)): numpy's exp is several times slower
 # on arguments whose result underflows, and a third of the emissions of a fitted model often
-# lie below -745 nats (measured: 1.24 against 0.4 ms for a 724 x 45 x 8 block).  The floor's
-# e^-700 (1e-304) weighs less than 1e-24 of a step's sum in any lane above UNDERFLOW; the
-# lanes below it are recomputed in log space from the exact log_b.
+# lie below -745 nats (measured: 1.24 against 0.4 ms for a 724 x 45 x 8 block).  What the
+# floor adds is bounded with the other losses below the double range (LOG_SAFE_MARGIN below);
+# a lane where they could matter is recomputed in log space from the exact log_b.
 EXP_FLOOR = -700.0
 # Losses below the double range (a dropped or floored emission, a rounded subnormal) change a
 # step's forward variables by at most H^2 1e-303 of the unscaled mass, itself at most 1: a lane
