@@ -59,9 +59,14 @@ EXP_FLOOR = -700.0
 # Losses below the double range (a dropped or floored emission, a rounded subnormal) change a
 # step's forward variables by at most H^2 1e-303 of the unscaled mass, itself at most 1: a lane
 # whose log-likelihood (shifts excluded) is below log(n H^2) + LOG_SAFE_MARGIN might have lost
-# more than 1e-13 of its likelihood. The numpy recursions recompute such lanes in log space; the
-# compiled ones check them further by their backward variables (_compiled.PRECISION_LIMIT).
+# more than 1e-13 of its likelihood. Such lanes are checked further by their backward variables
+# (_lost_paths here, _compiled.PRECISION_LIMIT in the compiled kernels).
 LOG_SAFE_MARGIN = np.log(1e-290)
+# The numpy recursions rescale every RESCALE_EVERY steps, so between rescalings the mass may
+# fall to UNDERFLOW, and a subnormal's round-off (5e-324) is then up to 5e-44 of it: their
+# check (_lost_paths) allows a smaller ratio than the compiled kernels' PRECISION_LIMIT, one
+# that keeps the loss below 1e-13 of the likelihood for H <= 100 and up to 1e6 steps.
+NUMPY_PRECISION_LIMIT = 1e20
 
 
 def last_axis_max(values):
@@ -164,12 +169,34 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
                               transmat, n_chains=1)
-    failed |= _may_have_lost(loglik, lengths, log_b.shape[-1])
     if failed.any():
         k, s = np.nonzero(failed)
         loglik[k, s] = _log_forward(log_b[:, k, s].transpose(1, 0, 2),
                                     safe_log(startprob)[k], safe_log(transmat)[k])[0]
+    # Lanes the forward bound cannot clear get the backward check of forward_backward (which
+    # recomputes them in log space if it finds a possible loss).
+    uncertain = _may_have_lost(loglik, lengths, log_b.shape[-1]) & ~failed
+    for k in np.flatnonzero(uncertain.any(axis=1)):
+        s = np.flatnonzero(uncertain[k])
+        loglik[k, s] = forward_backward(log_b[:, k:k + 1][:, :, s], startprob[k:k + 1],
+                                        transmat[k:k + 1], np.asarray(lengths)[s]).loglik[0]
     return loglik
+
+
+def _lost_paths(predicted, b, alpha, beta, norm, lengths):
+    """Lanes (K, S) whose scaled recursions may have lost a path below the double range.
+
+    As in the compiled kernels (``_compiled.PRECISION_LIMIT``): at a step t >= 1, the mass
+    carried into the step (``sum(alpha_{t-1}) = sum(predicted_t)``, brought to alpha_t's scale)
+    times the best backward variable must not exceed the posterior normaliser by
+    ``NUMPY_PRECISION_LIMIT``.
+    """
+    predicted, b, alpha, beta, norm = predicted[1:], b[1:], alpha[1:], beta[1:], norm[1:]
+    unscaled = last_axis_sum(predicted * b)
+    carried = last_axis_sum(predicted) * last_axis_sum(alpha) / np.maximum(unscaled, TINY)
+    risky = carried * last_axis_max(beta) > NUMPY_PRECISION_LIMIT * norm
+    inside = np.arange(1, risky.shape[0] + 1)[:, None] < np.asarray(lengths)[None, :]
+    return (risky & inside[:, None, :]).any(axis=0)
 
 
 def _may_have_lost(loglik, lengths, H):
@@ -228,11 +255,11 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
     both[:, H:, H:] = transmat.transpose(0, 2, 1)
     after, before = space.array("after", paired.shape), space.array("before", paired.shape)
     loglik, failed = _recurse(after, before, log_b[0], paired, startprob, both, n_chains=2)
-    failed |= _may_have_lost(loglik, lengths, H)
     alpha, beta = after[..., :H], before[::-1, ..., H:]
     gamma = np.multiply(alpha, beta, out=space.array("gamma", log_b.shape))
     norm = last_axis_sum(gamma)
     failed |= (norm < UNDERFLOW).any(axis=0)
+    failed |= _lost_paths(before[..., :H], paired[..., :H], alpha, beta, norm, lengths)
     gamma /= np.maximum(norm, TINY)[..., None]
     # xi_t(i, j) = alpha_t(i) a_ij u_{t+1}(j) / sum_i alpha_t(i) beta_t(i)  (Rabiner eq. 37)
     weight = np.where(valid_pair[:, None, :] & ~failed, 1.0 / np.maximum(norm[:-1], TINY), 0.0)
