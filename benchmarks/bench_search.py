@@ -1,7 +1,7 @@
 """The search on builtin:robonaut: evaluation throughput, and how fast the GA finds the best.
 
 1. Evaluations per second with 1 and 2 loky workers on a seeded sample of the demo search's
-   candidates (the pool is started and warmed before timing). Target: >= 1.7x from the second
+   candidates (the pool is started and warmed before timing). Target: >= 1.8x from the second
    worker.
 2. Evaluations the GA needs to reach the landscape's best fitness, against exhaustive
    enumeration of the same grid (target: at most a quarter of it). The landscape is computed
@@ -108,7 +108,7 @@ def main() -> None:
     if args.sample:
         rates = throughput(spec, dataset, args.sample)
         print(f"evaluations/s on {args.sample} demo candidates: 1 worker {rates[1]:.3f}, 2 workers {rates[2]:.3f} "
-              f"(speed-up {rates[2] / rates[1]:.2f}x, target >= 1.7x)")
+              f"(speed-up {rates[2] / rates[1]:.2f}x, target >= 1.8x)")
 
     if args.landscape:
         space, scores = read_landscape(args.landscape, spec.genome.groups)
