@@ -5,7 +5,8 @@ resampling, averaging of repetitions, z-score), so a subset's features are the c
 its groups' blocks, preprocessed one group at a time: exactly what ``Preprocessor.for_groups``
 gives for the subset. A search therefore preprocesses each group once per worker, not once per
 candidate, and the selection coherence (which needs every reference group) costs no extra
-preprocessing.
+preprocessing. The cache also keeps the last few values derived from a subset's features
+(RCA's clustering), which the search's other state counts and topologies reuse.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from evoskill.data import Dataset
 from evoskill.preprocess import Features, Preprocessor
 
 
-DERIVED_KEPT = 64  # RCA clusterings of subsets: a few hundred kB each
+DERIVED_KEPT = 64  # RCA clusterings of subsets, prototypes only: a few kB each
 
 
 class FeatureCache:

@@ -151,8 +151,8 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     features, pipeline = cache.features(candidate.groups)
     if not np.any(features.X.std(axis=0) > 0):
         raise Degenerate("the features are constant")
-    key = ("rca", clustering_seed(settings.seed, candidate), candidate.groups, candidate.drop_threshold,
-           candidate.drop_mode, json.dumps(settings.rca, sort_keys=True))
+    key = ("rca", settings.seed, candidate.groups, candidate.drop_threshold, candidate.drop_mode,
+           json.dumps(settings.rca, sort_keys=True))  # what fit_rca reads, seed included
     rca = cache.derived(key, lambda: _slim(fit_rca(candidate, features.X, settings)))
     n_states = rca.n_clusters_ if candidate.n_states == AUTO else int(candidate.n_states)
     n_states = min(int(n_states), settings.max_states)

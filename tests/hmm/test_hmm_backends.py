@@ -190,10 +190,12 @@ def _exact_left_right(means, X):
 
 @pytest.mark.parametrize("backend", kernels.BACKENDS)
 def test_a_chain_path_dropped_below_the_double_range_is_not_lost(backend):
-    """At the third sample the chain's best path sits in a position 1180 nats worse than the
-    other (its emission is 0 in doubles); the path kept instead explains every later sample
-    poorly, but never so badly that a sum underflows. The scaled recursion used to follow the
-    kept path and returned a log-likelihood 92 nats too low, with wrong posteriors."""
+    """The chain's best path stays in position 0 at the second sample, where that position is
+    846 nats worse than position 1 (its shifted emission is 0 in doubles), because the next
+    three samples fit position 0. The only path left moves to position 1 at once and pays
+    276-352 nats at each of those samples: never enough for a sum to underflow. The scaled
+    recursion used to follow it and returned a log-likelihood 92 nats too low, with wrong
+    posteriors."""
     means = [-26.0, -7.0]
     X = np.array([13.0, 28.0, -35.0, -31.0, -33.0, 38.0, 25.0, 25.0, 50.0, 15.0, -16.0])[:, None]
     model = GaussianHMM(2, topology="left-right")
