@@ -162,6 +162,7 @@ def test_both_implementations_flag_underflow_alike():
     from evoskill.hmm import _compiled
 
     assert _compiled.UNDERFLOW == kernels.UNDERFLOW
+    assert _compiled.EXP_FLOOR == kernels.EXP_FLOOR
     assert _compiled.LOG_SAFE_MARGIN == kernels.LOG_SAFE_MARGIN
 
 
@@ -268,8 +269,8 @@ def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
     results = []
     for chain in (False, True):
         gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
-        _compiled.specialised(H).forward_backward(log_b, np.exp(log_b), startprob, transmat,
-                                                  lengths, chain, gamma, xi_sum, loglik)
+        _compiled.specialised(H).forward_backward(log_b, startprob, transmat, lengths,
+                                                  chain, gamma, xi_sum, loglik)
         results.append((gamma, xi_sum, loglik))
     (dense_gamma, dense_xi, dense_loglik), (chain_gamma, chain_xi, chain_loglik) = results
     np.testing.assert_array_equal(chain_loglik, dense_loglik)

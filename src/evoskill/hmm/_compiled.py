@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
+EXP_FLOOR = -700.0  # kernels.EXP_FLOOR: the kernels take exp(max(log_b, EXP_FLOOR))
 # A sum of the forward or backward variables is rescaled to 1 only below this, far above
 # UNDERFLOW.  Neither can overflow: emissions are at most 1 and transition rows sum to 1, so
 # the forward sum and the largest backward variable never grow.
@@ -193,12 +194,17 @@ def _start(log_b0, log_pi, alpha0):
 
 
 @_jit
-def _gather_lane(values, k, s, n, lane):
-    """lane[:n] = values[:n, k, s]: one lane of a time-major array, contiguous."""
+def _exp_lane(log_b, k, s, n, lane):
+    """lane[:n] = exp(max(log_b[:n, k, s], EXP_FLOOR)): one lane's emissions, contiguous.
+
+    Faster than numpy's exp of the whole array and then a copy per lane, with the same bits.
+    (Skipping the exp below the floor, a third of a fitted model's emissions, was slower:
+    the branch is unpredictable.)
+    """
     H = lane.shape[1]
     for t in range(n):
         for j in range(H):
-            lane[t, j] = values[t, k, s, j]
+            lane[t, j] = np.exp(max(log_b[t, k, s, j], EXP_FLOOR))
 
 
 @_inline
@@ -372,12 +378,10 @@ def specialised(H):
     """
 
     @_jit
-    def forward_backward(log_b, b_all, startprob, transmat, lengths, chain, gamma, xi_sum,
-                         loglik):
+    def forward_backward(log_b, startprob, transmat, lengths, chain, gamma, xi_sum, loglik):
         """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
 
-        ``b_all`` is ``exp(log_b)``, which numpy computes several times faster than a scalar
-        loop.  ``chain``: every transmat[k] is a chain, whose recursions leave the structural
+        ``chain``: every transmat[k] is a chain, whose recursions leave the structural
         zeros out (:func:`_chain_forward`).  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum
         (K, H, H) and loglik (K, S); ``lengths`` (S,) are the true sequence lengths.
         """
@@ -396,7 +400,7 @@ def specialised(H):
                 n = lengths[s]
                 lane_gamma = gamma[:, k, s]
                 lane_gamma[n:] = 0.0
-                _gather_lane(b_all, k, s, n, b)
+                _exp_lane(log_b, k, s, n, b)
                 if chain:
                     ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
                     if not failed:
@@ -440,9 +444,8 @@ def specialised(H):
 
 
 @_jit
-def loglikelihood(log_b, b_all, startprob, transmat, lengths, chain, loglik):
-    """Forward log-likelihood (K, S) of every lane into ``loglik`` (``b_all = exp(log_b)``);
-    ``chain``: every transmat[k] is a chain (see :func:`_chain_forward`).
+def loglikelihood(log_b, startprob, transmat, lengths, chain, loglik):
+    """Forward log-likelihood (K, S) of every lane into ``loglik``; ``chain``: every transmat[k] is a chain (see :func:`_chain_forward`).
 
     A lane whose log-likelihood is too low for the scaled recursion's losses to be negligible
     whatever the backward variables (LOG_SAFE_MARGIN) is checked by a backward pass, and
@@ -460,7 +463,7 @@ def loglikelihood(log_b, b_all, startprob, transmat, lengths, chain, loglik):
         log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
         for s in range(S):
             n = lengths[s]
-            _gather_lane(b_all, k, s, n, b)
+            _exp_lane(log_b, k, s, n, b)
             if chain:
                 ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
             else:

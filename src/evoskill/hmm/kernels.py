@@ -50,9 +50,10 @@ TINY = np.finfo(float).tiny
 # with a threshold there the exact log-space lanes took 60 % of such an evaluation.
 UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
-# The compiled kernels take exp(max(log_b, EXP_FLOOR)): numpy's exp is several times slower
-# on arguments whose result underflows, and a third of the emissions of a fitted model often
-# lie below -745 nats (measured: 1.24 against 0.4 ms for a 724 x 45 x 8 block).  What the
+# The compiled kernels take exp(max(log_b, EXP_FLOOR)), a constant below the floor: exp is
+# several times slower on arguments whose result underflows, and a third of the emissions of a
+# fitted model often lie below -745 nats (measured with numpy's exp: 1.24 against 0.4 ms for a
+# 724 x 45 x 8 block).  What the
 # floor adds is bounded with the other losses below the double range (LOG_SAFE_MARGIN below);
 # a lane where they could matter is recomputed in log space from the exact log_b.
 EXP_FLOOR = -700.0
@@ -163,8 +164,7 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.loglikelihood(log_b, floored_exp(log_b, np.empty(log_b.shape)), startprob, transmat,
-                           lengths, is_chain(transmat), loglik)
+        fast.loglikelihood(log_b, startprob, transmat, lengths, is_chain(transmat), loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
@@ -204,11 +204,6 @@ def _may_have_lost(loglik, lengths, H):
     return loglik < np.log(np.asarray(lengths) * H * H) + LOG_SAFE_MARGIN
 
 
-def floored_exp(log_b, out):
-    """exp(max(log_b, EXP_FLOOR)) into ``out``."""
-    return np.exp(np.maximum(log_b, EXP_FLOOR, out=out), out=out)
-
-
 def is_chain(transmat):
     """Whether every matrix of ``transmat`` (K, H, H) allows only ``i -> i`` and ``i -> i + 1``
     (left-right and symmetric topologies).
@@ -239,8 +234,7 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         gamma = space.array("gamma", log_b.shape)
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        b = floored_exp(log_b, space.array("b", log_b.shape))
-        fast.specialised(H).forward_backward(log_b, b, startprob, transmat, lengths,
+        fast.specialised(H).forward_backward(log_b, startprob, transmat, lengths,
                                             is_chain(transmat), gamma, xi_sum, loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
