@@ -228,23 +228,27 @@ def test_kernels_work_where_no_cache_can_be_written():
 
 @pytest.mark.parametrize("K", [1, 2])
 def test_shifted_emissions_agree(K):
+    from evoskill.hmm.sequences import make_grid
+
     rng = np.random.default_rng(K)
     lengths = np.array([5, 3, 4])
     T, S, H = lengths.max(), lengths.size, 3
-    log_hidden = rng.normal(scale=10.0, size=(K, T * S, H))
-    valid = (np.arange(T)[:, None] < lengths[None, :]).reshape(-1)
+    grid = make_grid(np.zeros((lengths.sum(), 1)), lengths, np.zeros(1))
+    log_hidden = rng.normal(scale=10.0, size=(K, lengths.sum(), H))
     (fast_b, fast_shift), (ref_b, ref_shift) = both(
-        lambda: [a.copy() for a in kernels.shift_emissions(log_hidden, valid, S,
+        lambda: [a.copy() for a in kernels.shift_emissions(log_hidden, grid.rows, grid.valid, S,
                                                            kernels.Workspace())])
     np.testing.assert_array_equal(fast_b, ref_b)
     np.testing.assert_array_equal(fast_shift, ref_shift)
     assert fast_b.shape == (T, K, S, H)
-    np.testing.assert_array_equal(fast_b.max(axis=-1)[valid.reshape(T, S)[:, None, :]
-                                                      .repeat(K, 1)], 0.0)
-    np.testing.assert_array_equal(fast_b[~valid.reshape(T, S)[:, None, :].repeat(K, 1)], 0.0)
+    valid = grid.valid.reshape(T, S)[:, None, :].repeat(K, 1)
+    np.testing.assert_array_equal(fast_b.max(axis=-1)[valid], 0.0)
+    np.testing.assert_array_equal(fast_b[~valid], 0.0)
+    np.testing.assert_array_equal(fast_shift[:, ~grid.valid], 0.0)
+    on_grid = np.zeros((K, T * S, H))
+    on_grid[:, grid.rows] = log_hidden
     np.testing.assert_allclose(fast_b + fast_shift.reshape(K, T, S, 1).transpose(1, 0, 2, 3),
-                               np.where(valid.reshape(T, 1, S, 1),
-                                        log_hidden.reshape(K, T, S, H).transpose(1, 0, 2, 3), 0))
+                               on_grid.reshape(K, T, S, H).transpose(1, 0, 2, 3))
 
 
 @pytest.mark.parametrize("topology, expected", [("ergodic", False), ("left-right", True),

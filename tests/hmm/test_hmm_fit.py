@@ -368,8 +368,7 @@ def test_full_covariance_design_of_products_equals_whitened_products():
     covars = factors @ np.swapaxes(factors, -1, -2) + 0.5 * np.eye(D)
     grids = [make_grid(X, lengths, np.zeros(D), products) for products in (True, False)]
     densities = [emissions.log_density(grid, means, covars, "full") for grid in grids]
-    valid = grids[0].valid
-    np.testing.assert_allclose(densities[0][:, valid], densities[1][:, valid], rtol=1e-12)
-    posterior = np.where(valid[:, None], rng.random((2, valid.size, C)), 0.0)
+    np.testing.assert_allclose(densities[0], densities[1], rtol=1e-12)
+    posterior = rng.random((2, lengths.sum(), C))
     for products, whitened in zip(*(emissions.moments(grid, posterior, "full") for grid in grids)):
         np.testing.assert_allclose(products, whitened, rtol=1e-12)

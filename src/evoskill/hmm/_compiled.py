@@ -421,24 +421,24 @@ def specialised(H):
                     xi_sum[k, i, j] += a[i, j] * counts[i, j]
 
     @_jit
-    def shift_emissions(log_hidden, valid, log_b, shift):
-        """Time-major emissions (Tp, K, S, H) shifted by their per-row maximum; see
+    def shift_emissions(log_hidden, rows, valid, log_b, shift):
+        """Time-major emissions (Tp, K, S, H) shifted by their per-sample maximum into the
+        shifts (K, Tp * S), which must hold zeros; see
         :func:`evoskill.hmm.kernels.shift_emissions`."""
         Tp, K, S, _ = log_b.shape
         for k in range(K):
-            for t in range(Tp):
-                for s in range(S):
-                    row = t * S + s
-                    if not valid[row]:
-                        shift[k, row] = 0.0
-                        log_b[t, k, s] = 0.0
-                        continue
-                    peak = log_hidden[k, row, 0]
-                    for j in range(1, H):
-                        peak = max(peak, log_hidden[k, row, j])
-                    shift[k, row] = peak
-                    for j in range(H):
-                        log_b[t, k, s, j] = log_hidden[k, row, j] - peak
+            for row in range(Tp * S):
+                if not valid[row]:
+                    log_b[row // S, k, row % S] = 0.0
+            for sample in range(rows.size):
+                row = rows[sample]
+                t, s = row // S, row % S
+                peak = log_hidden[k, sample, 0]
+                for j in range(1, H):
+                    peak = max(peak, log_hidden[k, sample, j])
+                shift[k, row] = peak
+                for j in range(H):
+                    log_b[t, k, s, j] = log_hidden[k, sample, j] - peak
 
     return Specialised(shift_emissions, forward_backward)
 

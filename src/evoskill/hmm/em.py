@@ -35,12 +35,12 @@ class Expectations:
     loglik: np.ndarray  # (K, S)
     start: np.ndarray  # (K, H) expected start counts
     xi_sum: np.ndarray  # (K, H, H) expected transition counts
-    component_posterior: np.ndarray  # (K, rows, C), 0 on padding
+    component_posterior: np.ndarray  # (K, n, C), in the order of X
     best_state_log_density: np.ndarray  # (K, rows): best state's log density, 0 on padding
 
 
 def hidden_log_density(params, grid, topology, kind, workspace):
-    """Log emission density of every hidden position (K, rows, H) and responsibilities."""
+    """Log emission density of every hidden position (K, n, H) and responsibilities."""
     K, C = params.means.shape[:2]
     log_components = emissions.log_density(
         grid, params.means, params.covars, kind,
@@ -55,11 +55,12 @@ def hidden_log_density(params, grid, topology, kind, workspace):
 def shifted_emissions(params, grid, topology, kind, workspace):
     """Time-major emissions shifted by their per-sample maximum (see kernels).
 
-    Returns log_b (padded, K, S, H), the shifts (K, rows) with zeros on padding, and the
-    responsibilities within mixture states.
+    Returns log_b (padded, K, S, H), the shifts (K, rows) on the grid with zeros on padding,
+    and the responsibilities within mixture states.
     """
     log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
-    log_b, shift = kernels.shift_emissions(log_hidden, grid.valid, grid.n_sequences, workspace)
+    log_b, shift = kernels.shift_emissions(log_hidden, grid.rows, grid.valid, grid.n_sequences,
+                                           workspace)
     return log_b, shift, responsibility
 
 
@@ -79,7 +80,7 @@ def expectations(params, grid, topology, kind, workspace=None) -> Expectations:
     log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind, workspace)
     post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.lengths,
                                     workspace)
-    gamma = grid.from_time_major(post.gamma)  # 0 on padding
+    gamma = grid.samples_of(post.gamma)
     if topology.tied:
         gamma = gamma @ np.eye(topology.n_emission)[topology.emission_of]
     if responsibility is not None:
@@ -120,8 +121,8 @@ def _reseed(params, starved, grid, best_state_log_density, reseed_covars):
     K, N, M = params.weights.shape
     for k in np.flatnonzero(starved.any(axis=1)):
         components = np.flatnonzero(starved[k])
-        fit = np.where(grid.valid, best_state_log_density[k], np.inf)
-        worst = np.argsort(fit, kind="stable")[:min(components.size, grid.lengths.sum())]
+        fit = best_state_log_density[k, grid.rows]
+        worst = np.argsort(fit, kind="stable")[:min(components.size, fit.size)]
         worst = np.resize(worst, components.size)  # fewer samples than starved components
         params.means[k, components] = grid.X[worst]
         params.covars[k, components] = reseed_covars()

@@ -33,10 +33,9 @@ def design_products(kind, n_features):
 
 
 def log_density(grid, means, covars, kind, out=None):
-    """Log N(x_t; mu_c, Sigma_c) for all rows of the grid and all components: (K, rows, C).
+    """Log N(x_t; mu_c, Sigma_c) for all samples of the grid and all components: (K, n, C).
 
-    Padding rows get 0, except for full covariances on a grid without products (their
-    design row is 0).  ``out`` is an optional (K, rows, C) array to fill.
+    ``out`` is an optional (K, n, C) array to fill.
     """
     K, C, D = means.shape
     if out is None:
@@ -124,7 +123,7 @@ def mixture_log_prob(log_components, log_weights):
 def moments(grid, posterior, kind):
     """Occupancy (K, C), first (K, C, D) and second moments of the data per component.
 
-    ``posterior`` (K, rows, C) must be 0 on padding rows.
+    ``posterior`` is (K, n, C), in the order of the grid's samples.
     """
     D = grid.X.shape[1]
     K, _, C = posterior.shape

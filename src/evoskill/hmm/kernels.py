@@ -131,26 +131,26 @@ def _import_compiled():
     return _compiled
 
 
-def shift_emissions(log_hidden, valid, n_sequences, workspace):
+def shift_emissions(log_hidden, rows, valid, n_sequences, workspace):
     """Emissions shifted by their maximum over hidden positions, time-major, 0 on padding.
 
-    ``log_hidden`` (K, rows, H) is laid out like a grid (row t * S + s), ``valid`` (rows,)
-    marks the rows holding samples.  Returns log_b (Tp, K, S, H), living in the workspace
-    until the next call, and the shifts (K, rows), 0 on padding.
+    ``log_hidden`` (K, n, H) holds the samples of a grid (see sequences.Grid) in the order
+    of X, ``rows`` (n,) their grid rows (t * S + s) and ``valid`` (padded * S,) marks the
+    rows holding samples.  Returns log_b (Tp, K, S, H), living in the workspace until the
+    next call, and the shifts (K, padded * S) on the grid, 0 on padding.
     """
-    K, rows, H = log_hidden.shape
-    log_b = workspace.array("log_b", (rows // n_sequences, K, n_sequences, H))
+    K, _, H = log_hidden.shape
+    log_b = workspace.array("log_b", (valid.size // n_sequences, K, n_sequences, H))
+    shift = np.zeros((K, valid.size))
     fast = compiled()
     if fast is not None:
-        shift = np.empty((K, rows))
         fast.specialised(H).shift_emissions(np.ascontiguousarray(log_hidden),
+                                            np.ascontiguousarray(rows, dtype=np.intp),
                                             np.ascontiguousarray(valid), log_b, shift)
         return log_b, shift
-    shift = last_axis_max(log_hidden)
-    shifted = log_hidden - shift[..., None]
-    if not valid.all():
-        shifted[:, ~valid] = 0.0
-        shift[:, ~valid] = 0.0
+    shift[:, rows] = last_axis_max(log_hidden)
+    shifted = np.zeros((K, valid.size, H))
+    shifted[:, rows] = log_hidden - shift[:, rows, None]
     log_b[:] = shifted.reshape(K, -1, n_sequences, H).transpose(1, 0, 2, 3)
     return log_b, shift
 

@@ -252,7 +252,7 @@ class GaussianHMM(BaseEstimator):
         """Total log-likelihood and emission-state posteriors (n_samples, n_states)."""
         grid, params, topology = self._inference_inputs(X, lengths)
         stats = em.expectations(params, grid, topology, self.covariance)
-        posterior = grid.gather(stats.component_posterior[0])
+        posterior = stats.component_posterior[0]
         if self.n_mix > 1:
             posterior = posterior.reshape(posterior.shape[0], self.n_states, -1).sum(-1)
         return float(stats.loglik.sum()), posterior

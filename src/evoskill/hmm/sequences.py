@@ -11,17 +11,18 @@ from evoskill.validation import check_lengths
 
 @dataclass(frozen=True, eq=False)
 class Grid:
-    """Sequences laid out time-major on a ``(padded, S)`` grid, flattened to rows.
+    """Sequences laid out for the kernels: samples in the order of X, recursions time-major.
 
-    Row ``t * S + s`` holds step t of sequence s; rows past a sequence's end (padding) hold
-    zeros.  ``padded`` is the longest length.  Everything the kernels need stays in this
-    order during fitting; ``gather`` returns per-sample results in the order of X.
+    Emission densities and moments are computed per sample, in the order of X (no padding);
+    the recursions run on a time-major ``(padded, S)`` grid flattened to rows, where row
+    ``t * S + s`` holds step t of sequence s and rows past a sequence's end are padding.
+    ``padded`` is the longest length.
     """
 
     lengths: np.ndarray
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
-    X: np.ndarray  # (padded * S, D), the first columns of design
+    X: np.ndarray  # (n, D), the first columns of design
     # [X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities and
     # moments are linear in it
     design: np.ndarray
@@ -41,20 +42,16 @@ class Grid:
     def padded(self) -> int:
         return int(self.lengths.max())
 
-    def gather(self, values):
-        """(..., rows, F) -> (..., n, F) in the order of X."""
-        return values[..., self.rows, :]
-
     def sum_per_sequence(self, values):
         """(K, rows) -> (K, S), padding ignored (it must hold zeros)."""
         K = values.shape[0]
         # A product: numpy's sum over the middle axis took 15 times longer for 2 sequences.
         return np.ones(self.padded) @ values.reshape(K, self.padded, self.n_sequences)
 
-    def from_time_major(self, values):
-        """(padded, K, S, H) -> (K, rows, H)."""
+    def samples_of(self, values):
+        """Time-major (padded, K, S, H) -> (K, n, H) in the order of X."""
         padded, K, S, H = values.shape
-        return np.ascontiguousarray(values.transpose(1, 0, 2, 3)).reshape(K, padded * S, H)
+        return values.transpose(1, 0, 2, 3).reshape(K, padded * S, H)[:, self.rows]
 
 
 def make_grid(X, lengths, origin, products=False) -> Grid:
@@ -63,18 +60,14 @@ def make_grid(X, lengths, origin, products=False) -> Grid:
     d <= e."""
     S, padded, D = lengths.size, int(lengths.max()), X.shape[1]
     pairs = np.triu_indices(D) if products else (np.arange(D), np.arange(D))
-    width = D + pairs[0].size + 1
     starts = np.concatenate(([0], np.cumsum(lengths)[:-1]))
     time = np.arange(X.shape[0]) - np.repeat(starts, lengths)
     rows = time * S + np.repeat(np.arange(S), lengths)
-    design = np.empty((padded, S, width))
-    # One slice copy per sequence: far cheaper than scattering the rows.
-    for s, (start, length) in enumerate(zip(starts, lengths)):
-        np.subtract(X[start:start + length], origin, out=design[:length, s, :D])
-        design[:length, s, -1] = 1.0
-        design[length:, s] = 0.0
-    design = design.reshape(padded * S, width)
-    grid_X = design[:, :D]
+    valid = np.zeros(padded * S, dtype=bool)
+    valid[rows] = True
+    design = np.empty((X.shape[0], D + pairs[0].size + 1))
+    grid_X = np.subtract(X, origin, out=design[:, :D])
+    design[:, -1] = 1.0
     if products:
         column = D
         for d in range(D):  # the pairs (d, d), (d, d + 1), ..., (d, D - 1): triu order
@@ -82,7 +75,7 @@ def make_grid(X, lengths, origin, products=False) -> Grid:
             column += D - d
     else:
         np.square(grid_X, out=design[:, D:-1])
-    return Grid(lengths, rows, design[:, -1] == 1.0, grid_X, design, pairs)
+    return Grid(lengths, rows, valid, grid_X, design, pairs)
 
 
 def check_X(X, n_features=None):
