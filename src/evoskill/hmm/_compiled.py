@@ -445,7 +445,8 @@ def specialised(H):
 
 @_jit
 def loglikelihood(log_b, startprob, transmat, lengths, chain, loglik):
-    """Forward log-likelihood (K, S) of every lane into ``loglik``; ``chain``: every transmat[k] is a chain (see :func:`_chain_forward`).
+    """Forward log-likelihood (K, S) of every lane into ``loglik``; ``chain``: every
+    transmat[k] is a chain (see :func:`_chain_forward`).
 
     A lane whose log-likelihood is too low for the scaled recursion's losses to be negligible
     whatever the backward variables (LOG_SAFE_MARGIN) is checked by a backward pass, and
