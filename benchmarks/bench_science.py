@@ -25,6 +25,7 @@ import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -44,9 +45,11 @@ STATES = (2, 12)
 ORACLE_RESTARTS = 3
 
 
-def ga_search(dataset, settings: Settings, population: int, generations: int, seed: int):
+def ga_search(dataset, settings: Settings, population: int, generations: int, seed: int,
+              sweep: bool = False):
     """The best score of a GA run (as evoskill run would do it, without a run folder), and the
-    number of distinct candidates evaluated."""
+    number of distinct candidates evaluated.  ``sweep``: then evaluate every state count and
+    topology of the best candidate's groups (an experiment, docs/scorer.md; not in the engine)."""
     codec = GenomeCodec(GenomeSpace(groups=tuple(dataset.group_names), states=STATES))
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
@@ -60,9 +63,17 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             engine.tell(genomes, [cache[c.key()] for c in candidates])
             if generation < generations - 1:
                 genomes = engine.ask(rng)
-    scored = [s for s in cache.values() if s.ok]
-    best = min(scored, key=lambda s: (-s.fitness, s.candidate.key())) if scored else None
-    return best, len(cache)
+        if sweep and any(s.ok for s in cache.values()):
+            top = _best(cache).candidate
+            around = [replace(top, n_states=k, topology=t) for k in range(STATES[0], STATES[1] + 1)
+                      for t in codec.space.topologies]
+            cache.update((s.candidate.key(), s)
+                         for s in evaluator.map([c for c in around if c.key() not in cache]))
+    return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
+
+
+def _best(cache):
+    return min((s for s in cache.values() if s.ok), key=lambda s: (-s.fitness, s.candidate.key()))
 
 
 def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float:
@@ -81,11 +92,12 @@ def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float:
     return float(normalized_mutual_info_score(np.concatenate(features.labels), states))
 
 
-def run_task(name: str, spec, task_seed: int, population: int, generations: int, seed: int) -> dict:
+def run_task(name: str, spec, task_seed: int, population: int, generations: int, seed: int,
+             sweep: bool = False) -> dict:
     start = time.perf_counter()
     dataset, truth = make_task(spec, task_seed)
     settings = Settings(seed=seed)
-    best, evaluations = ga_search(dataset, settings, population, generations, seed)
+    best, evaluations = ga_search(dataset, settings, population, generations, seed, sweep)
     row = {
         "task": name, "shape": spec.shape, "true_states": truth.n_states, "groups": len(dataset.groups),
         "recordings": len(dataset.recordings), "samples": int(dataset.lengths.sum()),
@@ -136,7 +148,8 @@ def markdown(rows: list[dict], totals: dict, options: dict) -> str:
 
     lines = [
         f"GA population {options['population']} x {options['generations']} generations, seed {options['seed']}, "
-        f"states {STATES[0]}..{STATES[1]} or auto, default scorer.",
+        f"states {STATES[0]}..{STATES[1]} or auto, default scorer"
+        + (", then every state count x topology of the best groups (--sweep)." if options.get("sweep") else "."),
         "",
         "| task | K | groups | samples | chosen | exact | state err | NMI | oracle NMI | all-groups NMI | evals | s |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -170,6 +183,8 @@ def main(argv=None) -> int:
     parser.add_argument("--population", type=int, default=24, help="GA population (default 24, the demo's)")
     parser.add_argument("--generations", type=int, default=15, help="GA generations (default 15, the demo's)")
     parser.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
+    parser.add_argument("--sweep", action="store_true",
+                        help="after the GA, evaluate every state count and topology of the best groups")
     parser.add_argument("--out", help="write the rows and rates as JSON")
     parser.add_argument("--markdown", help="write the table as markdown")
     args = parser.parse_args(argv)
@@ -185,11 +200,13 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown task '{unknown[0]}' (tasks: {', '.join(suite)})")
 
-    options = {"population": args.population, "generations": args.generations, "seed": args.seed}
+    options = {"population": args.population, "generations": args.generations, "seed": args.seed,
+               "sweep": args.sweep}
     cheapest_first = sorted(names, key=lambda n: suite[n][0].recordings * suite[n][0].samples)
     rows = {}
     with ProcessPoolExecutor(args.workers) as pool:
-        futures = [pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed)
+        futures = [pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed,
+                               args.sweep)
                    for n in cheapest_first]
         for future in as_completed(futures):
             row = future.result()
