@@ -50,12 +50,12 @@ TINY = np.finfo(float).tiny
 # with a threshold there the exact log-space lanes took 60 % of such an evaluation.
 UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
-# The compiled kernels take exp(max(log_b, EXP_FLOOR)), a constant below the floor: exp is
-# several times slower on arguments whose result underflows, and a third of the emissions of a
-# fitted model often lie below -745 nats (measured with numpy's exp: 1.24 against 0.4 ms for a
-# 724 x 45 x 8 block).  What the
-# floor adds is bounded with the other losses below the double range (LOG_SAFE_MARGIN below);
-# a lane where they could matter is recomputed in log space from the exact log_b.
+# The compiled kernels take exp(max(log_b, EXP_FLOOR)): exp is several times slower on
+# arguments whose result underflows, and a third of the emissions of a fitted model often lie
+# below -745 nats (measured with numpy's exp: 1.24 against 0.4 ms for a 724 x 45 x 8 block).
+# What the floor adds is bounded with the other losses below the double range
+# (LOG_SAFE_MARGIN below); a lane where they could matter is recomputed in log space from the
+# exact log_b.
 EXP_FLOOR = -700.0
 # Losses below the double range (a dropped or floored emission, a rounded subnormal) change a
 # step's forward variables by at most H^2 1e-303 of the unscaled mass, itself at most 1: a lane
