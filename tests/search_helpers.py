@@ -74,7 +74,9 @@ def read_csv(path: Path, drop=("seconds",)) -> list[dict]:
 
 
 def outcome(run: Path) -> tuple:
-    """Everything a run decides, without the wall-clock times."""
+    """Everything a run decides, without the wall-clock times (nor the digest of evaluations.csv,
+    which holds them); the log ends with the final sweep's record when the run has swept."""
     body = decode((run / "checkpoint.json").read_bytes(), run)
-    log = [{k: v for k, v in row.items() if k != "seconds"} for row in body["log"]]
+    rows = body["log"] + [body.get("sweep") or {}]
+    log = [{k: v for k, v in row.items() if k not in ("seconds", "evaluations_before")} for row in rows]
     return read_csv(run / "generations.csv"), read_csv(run / "evaluations.csv"), body["best"], log, body["finished"]

@@ -55,21 +55,26 @@ def test_the_best_fraction_and_whatever_beats_the_best_are_promoted():
 
 
 def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart(reference, capsys):
-    evaluations = read_csv(reference / "evaluations.csv")
+    everything = read_csv(reference / "evaluations.csv")
+    generations, _, best, _, _ = outcome(reference)
+    # the final sweep's rows come under the generation after the last, all full, without a cheap pass
+    swept = [e for e in everything if int(e["generation"]) == len(generations)]
+    assert swept and all(e["fidelity"] == "full" and e["fitness"] != "" and e["cheap_fitness"] == "" for e in swept)
+    evaluations = [e for e in everything if int(e["generation"]) < len(generations)]
     pruned = [e for e in evaluations if e["fidelity"] == "pruned"]
     full = [e for e in evaluations if e["fidelity"] == "full"]
     assert pruned and full and len(pruned) + len(full) == len(evaluations)
     assert all(e["fitness"] == "" and e["cheap_fitness"] != "" for e in pruned)
     assert all(e["transition_sparsity"] == "" for e in pruned)  # no cheap metric poses as a full one
     assert all(e["fitness"] != "" and e["cheap_fitness"] != "" for e in full)
-    assert len({e["key"] for e in evaluations}) == len(evaluations)  # a pruned candidate is never evaluated again
-    generations, _, best, _, _ = outcome(reference)
+    assert len({e["key"] for e in evaluations}) == len(evaluations)  # the generations evaluate a candidate once
     pruned_keys = {e["key"] for e in pruned}
     assert best["key"] not in pruned_keys and not pruned_keys & {g["best_key"] for g in generations}
-    assert best["fitness"] == max(float(e["fitness"]) for e in full)
+    assert best["fitness"] == max(float(e["fitness"]) for e in full + swept)
     folder = RunFolder(reference)
     assert folder.best().key() == best["key"]
-    assert folder.evaluations()["fitness"].isna().sum() == len(pruned)  # read as missing, never as a number
+    # a pruned candidate the sweep scores fully keeps its pruned row, read as missing, never as a number
+    assert folder.evaluations()["fitness"].isna().sum() == len(pruned)
     for generation in {e["generation"] for e in evaluations}:  # the halving rule, per generation
         batch = [e for e in evaluations if e["generation"] == generation]
         assert sum(e["fidelity"] == "full" for e in batch) >= math.ceil(0.25 * len(batch))
@@ -77,13 +82,14 @@ def test_a_pruning_run_marks_its_pruned_rows_and_keeps_their_cheap_fitness_apart
     assert f"{len(pruned)} pruned" in capsys.readouterr().out
     assert main(["status", str(reference), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["pruned"] == len(pruned) and summary["evaluations"] == len(evaluations)
+    assert summary["pruned"] == len(pruned) and summary["evaluations"] == len(everything)
     # explain reads full evaluations only: a pruned row is neither a runner-up nor a point of the state curve
     assert main(["explain", str(reference), "--json"]) == 0
     explained = json.loads(capsys.readouterr().out)
-    assert explained["evaluations"] == len(full)
-    assert not {r["key"] for r in explained["runners_up"]} & pruned_keys
-    assert not {p["key"] for p in explained["state_curve"]} & pruned_keys
+    assert explained["evaluations"] == len(full) + len(swept)
+    only_pruned = pruned_keys - {e["key"] for e in swept}
+    assert not {r["key"] for r in explained["runners_up"]} & only_pruned
+    assert not {p["key"] for p in explained["state_curve"]} & only_pruned
 
 
 def test_a_pruned_candidate_never_becomes_the_best_however_well_it_would_score(folder, monkeypatch):

@@ -3,6 +3,7 @@
 import csv
 import json
 import shutil
+import signal
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,8 @@ from search_helpers import outcome, read_csv, write_search
 from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search import parallel
+from evoskill.search.run import Search
+from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
 
@@ -30,10 +33,28 @@ def reference(folder) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def interrupted(folder) -> Path:
+    """The same run stopped (as by SIGTERM) with 3 of its 4 generations checkpointed."""
+    out = folder / "interrupted"
+    generation = Search._generation
+
+    def stop_before_the_fourth(self, evaluator, signals):
+        if self.state.generation == 3:
+            raise Stopped(signal.SIGTERM)
+        generation(self, evaluator, signals)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(Search, "_generation", stop_before_the_fourth)
+        assert main(["run", str(folder / "small.toml"), "--out", str(out), "--quiet"]) == 130
+    return out
+
+
 def test_a_run_writes_the_documented_folder(folder, reference):
     assert (reference / "search.toml").read_bytes() == (folder / "small.toml").read_bytes()
-    generations, evaluations, best, _, finished = outcome(reference)
+    generations, everything, best, _, finished = outcome(reference)
     assert finished == "generations" and len(generations) == 4
+    evaluations = [e for e in everything if int(e["generation"]) < 4]
     with open(reference / "evaluations.csv") as file:
         assert tuple(next(csv.reader(file))) == EVALUATION_COLUMNS
     with open(reference / "generations.csv") as file:
@@ -43,11 +64,18 @@ def test_a_run_writes_the_documented_folder(folder, reference):
     ]
     assert all(int(g["evaluations"]) + int(g["cache_hits"]) == 6 for g in generations)
     assert sum(int(g["cache_hits"]) for g in generations) > 0  # the elite is never evaluated twice
-    assert len({e["key"] for e in evaluations}) == len(evaluations)
+    assert len({e["key"] for e in everything}) == len(everything)
     fitness = [float(e["fitness"]) for e in evaluations]
-    assert best["fitness"] == max(fitness) and float(generations[-1]["best_fitness"]) == max(fitness)
+    assert float(generations[-1]["best_fitness"]) == max(fitness)
     best_fitness = [float(g["best_fitness"]) for g in generations]
     assert best_fitness == sorted(best_fitness)
+    # the final sweep: every state count x topology of the generations' best groups, under generation 4
+    groups = generations[-1]["best_key"].split("|")[0]
+    around = {f"{groups}|states={k}|topology={t}|drop=2/harsh" for k in (3, 4) for t in ("ergodic", "left-right")}
+    swept = {e["key"] for e in everything if e["generation"] == "4"}
+    assert swept == around - {e["key"] for e in evaluations} and swept
+    assert best["fitness"] == max(float(e["fitness"]) for e in everything)
+    assert best["key"] in around
     assert (reference / "checkpoint.prev.json").exists() and (reference / "best" / "automaton.json").exists()
     assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
 
@@ -61,13 +89,20 @@ def test_two_workers_give_the_same_run(folder, reference):
 def test_rows_written_after_the_last_checkpoint_do_not_change_the_result(folder, reference, capsys):
     out = folder / "rolled-back"
     shutil.copytree(reference, out)
-    # As if killed after writing the last generation's rows but before its checkpoint:
+    # As if killed after writing the final sweep's rows but before its checkpoint:
     shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")
     with open(out / "evaluations.csv", "a") as file:
-        file.write("3,bogus,row\n")
+        file.write("4,bogus,row\n")
     assert main(["resume", str(out)]) == 0
     assert outcome(out) == outcome(reference)
-    assert "gen   4/4" in capsys.readouterr().out
+    assert "sweep    evaluations" in capsys.readouterr().out
+
+
+def test_a_run_resumed_from_its_last_generation_ends_as_the_uninterrupted_run(folder, reference, interrupted, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(interrupted, out)
+    assert main(["resume", str(out), "--quiet"]) == 0
+    assert outcome(out) == outcome(reference)
 
 
 def test_a_truncated_latest_checkpoint_falls_back_to_the_previous_one(folder, reference, capsys):
@@ -144,13 +179,13 @@ def test_raising_the_limits_on_resume_continues_as_if_the_run_had_them_from_the_
     assert outcome(extended) == outcome(longer)
 
 
-def test_lowering_the_generations_on_resume_finishes_the_run_at_once(folder, reference, tmp_path):
+def test_lowering_the_generations_on_resume_finishes_the_run_at_once(interrupted, tmp_path):
     out = tmp_path / "interrupted"
-    shutil.copytree(reference, out)
-    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")  # 3 of 4 generations done
+    shutil.copytree(interrupted, out)  # 3 of 4 generations done
     assert main(["resume", str(out), "--generations", "2", "--quiet"]) == 0
-    generations, _, best, _, finished = outcome(out)
+    generations, evaluations, best, log, finished = outcome(out)
     assert finished == "generations" and len(generations) == 3 and best is not None
+    assert log[-1]["evaluations"] == sum(e["generation"] == "3" for e in evaluations)  # then the sweep ran
 
 
 def test_invalid_limits_on_resume_change_nothing(reference, tmp_path, capsys):
@@ -220,12 +255,21 @@ def test_status_summarises_a_run(reference, capsys):
     assert best["key"] in printed
 
 
-def test_status_of_an_interrupted_run_says_how_to_resume(folder, reference, tmp_path, capsys):
-    out = tmp_path / "interrupted"
+def test_status_of_an_interrupted_run_says_how_to_resume(interrupted, capsys):
+    assert main(["status", str(interrupted)]) == 0
+    assert f"interrupted; continue with `evoskill resume {interrupted}`" in capsys.readouterr().out
+
+
+def test_status_of_a_run_stopped_in_its_final_sweep_says_how_to_resume(reference, tmp_path, capsys):
+    out = tmp_path / "in-the-sweep"
     shutil.copytree(reference, out)
-    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")
-    assert main(["status", str(out)]) == 0
-    assert f"interrupted; continue with `evoskill resume {out}`" in capsys.readouterr().out
+    shutil.copy(out / "checkpoint.prev.json", out / "checkpoint.json")  # the generations done, not the sweep
+    assert main(["status", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["state"] == "interrupted" and summary["finished"] == "generations" and summary["sweep"] is None
+    assert main(["status", str(reference), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["state"] == "finished" and summary["sweep"]["evaluations"] >= 1
 
 
 def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, monkeypatch, capsys):

@@ -181,7 +181,8 @@ def _search(folder, args: argparse.Namespace, dataset) -> int:
         return INTERRUPTED
     best = state.best
     console.message(
-        f"finished ({state.finished}) after {state.generation} generation(s); "
+        f"finished ({state.finished}) after {state.generation} generation(s)"
+        + (" and the final sweep; " if state.sweep else "; ")
         + (f"best {best['fitness']:.4f}: {best['key']}" if best else "no candidate was scored")
     )
     exported = _export_at_end(folder, console) if best else None
@@ -216,8 +217,9 @@ def run_summary(folder) -> dict:
     if folder.is_running():
         state = "running"
     else:
-        state = "finished" if body["finished"] else "interrupted"
-    log = body["log"]
+        pending = spec.search.final_sweep and body["best"] is not None and body.get("sweep") is None
+        state = "finished" if body["finished"] and not pending else "interrupted"
+    log, sweep = body["log"], body.get("sweep")
     best = folder.best_score() if body["best"] else None
     table = folder.evaluations()
     return {
@@ -225,10 +227,14 @@ def run_summary(folder) -> dict:
         "state": state, "finished": body["finished"], "warning": note,
         "generations": body["generation"], "generations_planned": spec.search.generations,
         "elapsed_s": body["elapsed"],
-        "evaluations": sum(row["evaluations"] for row in log),
+        "evaluations": sum(row["evaluations"] for row in log) + (sweep["evaluations"] if sweep else 0),
         "failed": int((table["failure"] != "").sum()),
         "pruned": int((table["fidelity"] == "pruned").sum()) if "fidelity" in table else 0,
         "cache_hits": sum(row["cache_hits"] for row in log),
+        "sweep": None if sweep is None else {
+            "evaluations": sweep["evaluations"], "cache_hits": sweep["cache_hits"], "seconds": sweep["seconds"],
+            "best_before": sweep["best_before"],
+        },
         "best": None if best is None else score_document(best),
         "last_generation": {k: log[-1][k] for k in ("mean_fitness", "diversity")} if log else None,
     }
@@ -252,6 +258,12 @@ def _status(args: argparse.Namespace) -> int:
     print(f"  generations  {summary['generations']}/{summary['generations_planned']}, {summary['elapsed_s']:.1f} s")
     pruned = f", {summary['pruned']} pruned" if summary["pruned"] else ""
     print(f"  evaluations  {summary['evaluations']} ({summary['failed']} failed{pruned}), cache hits {summary['cache_hits']}")
+    sweep = summary["sweep"]
+    if sweep:
+        before = sweep["best_before"]
+        change = "kept the best" if before["key"] == summary["best"]["key"] else (
+            f"replaced {before['fitness']:.4f} {before['key']}")
+        print(f"  final sweep  {sweep['evaluations']} evaluations, cache hits {sweep['cache_hits']}; {change}")
     best = summary["best"]
     if best:
         print(f"  best         {best['fitness']:.4f}  {best['key']}  ({best['fitted_states']} fitted states)")

@@ -19,6 +19,7 @@ Every section is optional except ``dataset``::
     prune = false                         # score new candidates cheaply first (evoskill.search.fidelity)
     keep_fraction = 0.25                  # share of each batch, best by cheap fitness, scored fully
     cheap_max_iter = 10                   # Baum-Welch iterations of the cheap evaluation
+    final_sweep = true                    # at the end, score every state count x topology of the best groups
 
     [genome]                              # the candidate space
     groups = ["SF", "SM", "T"]            # groups the mask may select; default: all of the dataset's
@@ -81,6 +82,7 @@ TOP_KEYS = (
 )
 SEARCH_KEYS = (
     "algorithm", "population", "generations", "time_limit", "stagnation", "prune", "keep_fraction", "cheap_max_iter",
+    "final_sweep",
 )
 GENOME_KEYS = ("groups", "states", "auto_states", "topologies", "drop_thresholds", "drop_modes", "covariances")
 SCORER_KEYS = ("weights", "level", "margin", "min_dwell_s", "max_states", "folds", "scored_folds")
@@ -106,6 +108,7 @@ class SearchOptions:
     prune: bool = False  # multi-fidelity evaluation (evoskill.search.fidelity)
     keep_fraction: float = 0.25  # of each batch of new candidates, by cheap fitness, evaluated fully
     cheap_max_iter: int = 10  # Baum-Welch iterations of the cheap evaluation
+    final_sweep: bool = True  # then every state value x topology of the best candidate's groups
 
 
 @dataclass(frozen=True)
@@ -288,9 +291,10 @@ def _search(table: dict, max_iter: int, where: str) -> SearchOptions:
     evaluation must stop before them)."""
     check_keys(table, SEARCH_KEYS, f"{where}: [search]", SearchFileError)
     defaults = SearchOptions()
-    prune = table.get("prune", defaults.prune)
-    if not isinstance(prune, bool):
-        raise SearchFileError(f"{where}: [search] prune must be true or false, got {prune!r}")
+    prune, final_sweep = (table.get(key, getattr(defaults, key)) for key in ("prune", "final_sweep"))
+    for key, value in (("prune", prune), ("final_sweep", final_sweep)):
+        if not isinstance(value, bool):
+            raise SearchFileError(f"{where}: [search] {key} must be true or false, got {value!r}")
     keep_fraction = _number(table.get("keep_fraction", defaults.keep_fraction), "[search] keep_fraction", where)
     if not 0 < keep_fraction < 1:
         raise SearchFileError(
@@ -313,6 +317,7 @@ def _search(table: dict, max_iter: int, where: str) -> SearchOptions:
         prune=prune,
         keep_fraction=float(keep_fraction),
         cheap_max_iter=cheap_max_iter,
+        final_sweep=final_sweep,
     )
 
 

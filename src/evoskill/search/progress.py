@@ -152,8 +152,9 @@ class Console:
             return
         self.progress.write(text, self.out)
 
-    def generation_started(self, state, options, new: int) -> None:
-        """Generation ``state.generation`` of a run (``RunState``) evaluates ``new`` candidates."""
+    def generation_started(self, state, options, new: int, sweep: int = 0) -> None:
+        """Generation ``state.generation`` of a run (``RunState``) evaluates ``new`` candidates;
+        ``sweep``: how many the final sweep would evaluate if the best stayed as it is."""
         if self.quiet:
             return
         log = state.log
@@ -161,10 +162,17 @@ class Console:
         members = options.population * (len(log) + 1)
         hit_rate = (sum(row["cache_hits"] for row in log) + options.population - new) / members
         later = max(options.generations - state.generation - 1, 0)
-        planned = self._done_before + new + round(later * options.population * (1 - hit_rate))
+        planned = self._done_before + new + round(later * options.population * (1 - hit_rate)) + sweep
         time_left = None if options.time_limit is None else options.time_limit - state.elapsed
         best = state.best["fitness"] if state.best else None
         self.progress.plan(self._done_before, planned, best, time_left)
+
+    def sweep_started(self, state, new: int) -> None:
+        """The final sweep of a run whose generations are over evaluates ``new`` candidates."""
+        if self.quiet:
+            return
+        self._done_before = sum(row["evaluations"] for row in state.log)
+        self.progress.plan(self._done_before, self._done_before + new, state.best["fitness"])
 
     def evaluated(self, done: int, total: int, score=None) -> None:
         if not self.quiet:
@@ -176,6 +184,13 @@ class Console:
             f" (cache hits {row['cache_hits']:>3})  best {row['best_fitness']:.4f}"
             f"  mean {row['mean_fitness']:.4f}  diversity {row['diversity']:.3f}"
             f"  {row['seconds']:.1f} s  {row['best_key']}"
+        )
+
+    def sweep_finished(self, state) -> None:
+        sweep = state.sweep
+        self.message(
+            f"sweep    evaluations {sweep['evaluations']:>3} (cache hits {sweep['cache_hits']:>3})"
+            f"  best {state.best['fitness']:.4f}  {sweep['seconds']:.1f} s  {state.best['key']}"
         )
 
     def close(self) -> None:

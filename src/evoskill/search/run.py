@@ -7,12 +7,19 @@ candidate key (the cache is rebuilt from evaluations.csv on resume), so a run re
 any checkpoint, with any number of workers, ends exactly as an uninterrupted run would. A
 pruning search (evoskill.search.fidelity) scores each generation's new candidates cheaply
 first and decides which to score fully from them and the cache alone.
+
+When the generations are over, a final sweep (``[search] final_sweep``) scores every state
+count and topology of the best candidate's groups and keeps the best of all. The engine
+proposes state counts only through its variation operators, so the generations alone leave
+neighbouring counts of the winning groups unscored (docs/scorer.md, "the final sweep"). The
+sweep is recorded in the checkpoint beside what it replaced, so a finished run reopened with
+higher limits drops it and continues exactly as a run started with those limits would.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +60,8 @@ class RunState:
     elapsed: float  # seconds spent in generations, over every session
     evaluations: dict  # extent of evaluations.csv: {"bytes", "sha256"}
     finished: str | None = None  # why the run stopped: generations | stagnation | time limit
+    # after the final sweep: {"evaluations", "cache_hits", "seconds", "best_before", "evaluations_before"}
+    sweep: dict | None = None
 
 
 def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict, dataset: Dataset) -> RunFolder:
@@ -97,6 +106,8 @@ class Search:
                            cheap=self.spec.cheap_settings(), stop=signals) as evaluator:
                 while self.state.finished is None:
                     self._generation(evaluator, signals)
+                if self.spec.search.final_sweep and self.state.sweep is None and self.state.best:
+                    self._sweep(evaluator, signals)
         return self.state
 
     def _load(self) -> None:
@@ -108,6 +119,10 @@ class Search:
         if self.state.engine:
             self.engine.restore(self.state.engine)
         self.rng.bit_generator.state = self.state.rng
+        self._read_cache()
+
+    def _read_cache(self) -> None:
+        """evaluations.csv cut back to the checkpoint's extent, and the cache rebuilt from it."""
         self.folder.truncate_evaluations(self.state.evaluations)
         self.cache = {e.score.candidate.key(): (g, e) for g, e in self.folder.read_evaluations(self.state.evaluations)}
 
@@ -121,6 +136,10 @@ class Search:
         finished = self._finished()
         if (finished is None) == (state.finished is None):
             return
+        if finished is None and state.sweep is not None:  # reopened: the sweep comes again at the end
+            state.best, state.evaluations = state.sweep["best_before"], state.sweep["evaluations_before"]
+            state.sweep = None
+            self._read_cache()
         state.finished = finished
         state.population = [] if finished else [list(g) for g in self.engine.ask(self.rng)]
         state.engine, state.rng = self.engine.state(), self.rng.bit_generator.state
@@ -133,7 +152,7 @@ class Search:
         genomes = [self.codec.check(g) for g in state.population]
         candidates = [self.codec.decode(g) for g in genomes]
         new = list({c.key(): c for c in candidates if c.key() not in self.cache}.values())
-        self.console.generation_started(state, options, len(new))
+        self.console.generation_started(state, options, len(new), len(self._sweep_candidates()))
         fresh = self._evaluate(evaluator, new)
         for evaluation in fresh:
             self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
@@ -159,6 +178,41 @@ class Search:
 
         self._save(signals, row["generation"], fresh)
         self.console.generation_finished(row, options.generations)
+
+    def _sweep(self, evaluator: Evaluator, signals: StopSignals) -> None:
+        """Score every state count x topology of the best candidate's groups; keep the best of all.
+
+        Its evaluations are full (a pruning search's cheap pass decides nothing here) and enter
+        evaluations.csv under the generation after the last; the engine never sees them.
+        """
+        signals.check()
+        state = self.state
+        start = time.perf_counter()
+        new = self._sweep_candidates()
+        self.console.sweep_started(state, len(new))
+        fresh = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
+        for evaluation in fresh:
+            self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
+        before = {"best_before": state.best, "evaluations_before": state.evaluations}
+        self._update_best([e.score for e in fresh])
+        state.sweep = {
+            "evaluations": len(new), "cache_hits": len(self._sweep_around()) - len(new),
+            "seconds": round(time.perf_counter() - start, 3), **before,
+        }
+        self._save(signals, state.generation, fresh)
+        self.console.sweep_finished(state)
+
+    def _sweep_around(self) -> list[Candidate]:
+        """The best candidate with each state value and topology of the genome space."""
+        top = self.cache[self.state.best["key"]][1].score.candidate
+        return [replace(top, n_states=k, topology=t)
+                for k in self.codec.options["n_states"] for t in self.codec.options["topology"]]
+
+    def _sweep_candidates(self) -> list[Candidate]:
+        """The final sweep's candidates not yet fully scored (none if the run does not sweep)."""
+        if not self.spec.search.final_sweep or self.state.best is None:
+            return []
+        return [c for c in self._sweep_around() if c.key() not in self.cache or not self.cache[c.key()][1].full]
 
     def _evaluate(self, evaluator: Evaluator, new: list[Candidate]) -> list[Evaluation]:
         """The evaluations of the new candidates: all full, or cheap first and full for the promoted."""
