@@ -2,7 +2,9 @@
 
 Per task: a GA over every group subset x 2..12 states or auto x the three topologies, scored by
 the default scorer, with the README demo's size (population 24, 15 generations; 12 x 8 before
-0.5.0, whose budget often never reached the right candidate); then, for the best candidate:
+0.5.0, whose budget often never reached the right candidate), then the final sweep of the best
+groups' state counts and topologies as ``[search] final_sweep`` does (``--no-sweep``: without);
+then, for the best candidate:
 
 - groups: whether the chosen groups are exactly informative (no distractor; every informative
   group in, where a redundant set counts as met by either or both of its members);
@@ -25,7 +27,6 @@ import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,7 @@ from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
+from evoskill.search.run import sweep_around
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -46,10 +48,10 @@ ORACLE_RESTARTS = 3
 
 
 def ga_search(dataset, settings: Settings, population: int, generations: int, seed: int,
-              sweep: bool = False):
+              sweep: bool = True):
     """The best score of a GA run (as evoskill run would do it, without a run folder), and the
-    number of distinct candidates evaluated.  ``sweep``: then evaluate every state count and
-    topology of the best candidate's groups (an experiment, docs/scorer.md; not in the engine)."""
+    number of distinct candidates evaluated.  ``sweep``: then the final sweep of the best
+    candidate's groups, as ``[search] final_sweep`` (on by default) does."""
     codec = GenomeCodec(GenomeSpace(groups=tuple(dataset.group_names), states=STATES))
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
@@ -64,9 +66,7 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             if generation < generations - 1:
                 genomes = engine.ask(rng)
         if sweep and any(s.ok for s in cache.values()):
-            top = _best(cache).candidate
-            around = [replace(top, n_states=k, topology=t) for k in range(STATES[0], STATES[1] + 1)
-                      for t in codec.space.topologies]
+            around = sweep_around(_best(cache).candidate, codec)
             cache.update((s.candidate.key(), s)
                          for s in evaluator.map([c for c in around if c.key() not in cache]))
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
@@ -93,7 +93,7 @@ def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float:
 
 
 def run_task(name: str, spec, task_seed: int, population: int, generations: int, seed: int,
-             sweep: bool = False) -> dict:
+             sweep: bool = True) -> dict:
     start = time.perf_counter()
     dataset, truth = make_task(spec, task_seed)
     settings = Settings(seed=seed)
@@ -149,7 +149,8 @@ def markdown(rows: list[dict], totals: dict, options: dict) -> str:
     lines = [
         f"GA population {options['population']} x {options['generations']} generations, seed {options['seed']}, "
         f"states {STATES[0]}..{STATES[1]} or auto, default scorer"
-        + (", then every state count x topology of the best groups (--sweep)." if options.get("sweep") else "."),
+        + (", then the final sweep of the best groups' state counts x topologies." if options.get("sweep")
+           else ", without the final sweep (--no-sweep)."),
         "",
         "| task | K | groups | samples | chosen | exact | state err | NMI | oracle NMI | all-groups NMI | evals | s |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -183,8 +184,8 @@ def main(argv=None) -> int:
     parser.add_argument("--population", type=int, default=24, help="GA population (default 24, the demo's)")
     parser.add_argument("--generations", type=int, default=15, help="GA generations (default 15, the demo's)")
     parser.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
-    parser.add_argument("--sweep", action="store_true",
-                        help="after the GA, evaluate every state count and topology of the best groups")
+    parser.add_argument("--no-sweep", dest="sweep", action="store_false",
+                        help="leave out the final sweep of the best groups' state counts and topologies")
     parser.add_argument("--out", help="write the rows and rates as JSON")
     parser.add_argument("--markdown", help="write the table as markdown")
     args = parser.parse_args(argv)

@@ -57,6 +57,21 @@ def test_a_run_plans_generations_times_population_less_the_cache_hits():
     assert (console.progress.done, console.progress.planned, console.progress.best) == (16, 37, 0.4)
     console.evaluated(2, 6)
     assert console.progress.done == 18
+    console.generation_started(state, options, new=6, sweep=5)  # the final sweep's candidates come on top
+    assert console.progress.planned == 42
+    console.close()
+
+
+def test_the_final_sweep_plans_its_candidates_and_reports_its_line():
+    out = io.StringIO()
+    console = Console(out=out, err=io.StringIO())
+    console.progress.interval = 60
+    state = SimpleNamespace(log=[{"evaluations": 10, "cache_hits": 0}], best={"fitness": 0.4, "key": "A|states=3"})
+    console.sweep_started(state, 7)
+    assert (console.progress.done, console.progress.planned) == (10, 17)
+    state.sweep, state.best = {"evaluations": 7, "cache_hits": 2, "seconds": 1.5}, {"fitness": 0.5, "key": "A|states=4"}
+    console.sweep_finished(state)
+    assert "sweep    evaluations   7 (cache hits   2)  best 0.5000  1.5 s  A|states=4" in out.getvalue()
     console.close()
 
 

@@ -80,6 +80,24 @@ def test_a_run_writes_the_documented_folder(folder, reference):
     assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
 
 
+def test_without_the_final_sweep_the_generations_best_is_the_answer(folder, reference, tmp_path, capsys):
+    path = tmp_path / "no-sweep.toml"
+    path.write_text((folder / "small.toml").read_text().replace("[search]", "[search]\nfinal_sweep = false"))
+    shutil.copytree(folder / "small-robonaut", tmp_path / "small-robonaut")
+    out = tmp_path / "no-sweep"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    generations, evaluations, best, log, finished = outcome(out)
+    swept_generations, swept_evaluations, *_ = outcome(reference)
+    assert generations == swept_generations and evaluations == [e for e in swept_evaluations if e["generation"] != "4"]
+    assert best["key"] == generations[-1]["best_key"] and log[-1] == {} and finished == "generations"
+    assert main(["status", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["state"] == "finished" and summary["sweep"] is None
+    path.write_text(path.read_text().replace("final_sweep = false", 'final_sweep = "yes"'))
+    assert main(["run", str(path), "--out", str(tmp_path / "refused")]) == 1
+    assert "[search] final_sweep must be true or false, got 'yes'" in capsys.readouterr().err
+
+
 def test_two_workers_give_the_same_run(folder, reference):
     out = folder / "two-workers"
     assert main(["run", str(folder / "small.toml"), "--out", str(out), "--workers", "2", "--quiet"]) == 0

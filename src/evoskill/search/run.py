@@ -40,6 +40,11 @@ from evoskill.search.signals import StopSignals
 from evoskill.search.store import RunFolder, dataset_fingerprint, sha256_file
 
 
+def sweep_around(top: Candidate, codec: GenomeCodec) -> list[Candidate]:
+    """The final sweep's candidates: ``top`` with each state value and topology of the genome space."""
+    return [replace(top, n_states=k, topology=t) for k in codec.options["n_states"] for t in codec.options["topology"]]
+
+
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
     """The spec's engine, from the registry (evoskill.search.algorithms)."""
     return ALGORITHMS[spec.search.algorithm].make(codec, spec.search.population, spec.objectives())
@@ -189,6 +194,7 @@ class Search:
         state = self.state
         start = time.perf_counter()
         new = self._sweep_candidates()
+        around = sweep_around(self._best_candidate(), self.codec)
         self.console.sweep_started(state, len(new))
         fresh = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
         for evaluation in fresh:
@@ -196,23 +202,21 @@ class Search:
         before = {"best_before": state.best, "evaluations_before": state.evaluations}
         self._update_best([e.score for e in fresh])
         state.sweep = {
-            "evaluations": len(new), "cache_hits": len(self._sweep_around()) - len(new),
+            "evaluations": len(new), "cache_hits": len(around) - len(new),
             "seconds": round(time.perf_counter() - start, 3), **before,
         }
         self._save(signals, state.generation, fresh)
         self.console.sweep_finished(state)
 
-    def _sweep_around(self) -> list[Candidate]:
-        """The best candidate with each state value and topology of the genome space."""
-        top = self.cache[self.state.best["key"]][1].score.candidate
-        return [replace(top, n_states=k, topology=t)
-                for k in self.codec.options["n_states"] for t in self.codec.options["topology"]]
+    def _best_candidate(self) -> Candidate:
+        return self.cache[self.state.best["key"]][1].score.candidate
 
     def _sweep_candidates(self) -> list[Candidate]:
         """The final sweep's candidates not yet fully scored (none if the run does not sweep)."""
         if not self.spec.search.final_sweep or self.state.best is None:
             return []
-        return [c for c in self._sweep_around() if c.key() not in self.cache or not self.cache[c.key()][1].full]
+        around = sweep_around(self._best_candidate(), self.codec)
+        return [c for c in around if c.key() not in self.cache or not self.cache[c.key()][1].full]
 
     def _evaluate(self, evaluator: Evaluator, new: list[Candidate]) -> list[Evaluation]:
         """The evaluations of the new candidates: all full, or cheap first and full for the promoted."""
