@@ -11,7 +11,7 @@ first and decides which to score fully from them and the cache alone.
 When the generations are over, a final sweep (``[search] final_sweep``) scores every state
 count and topology of the best candidate's groups and keeps the best of all. The engine
 proposes state counts only through its variation operators, so the generations alone leave
-neighbouring counts of the winning groups unscored (docs/scorer.md, "the final sweep"). The
+neighbouring counts of the winning groups unscored (docs/runs.md, "The final sweep"). The
 sweep is recorded in the checkpoint beside what it replaced, so a finished run reopened with
 higher limits drops it and continues exactly as a run started with those limits would.
 """
