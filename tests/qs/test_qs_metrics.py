@@ -34,11 +34,24 @@ def test_thesis_palindrome_uses_each_chain_edge_both_ways_at_no_cost():
 
 
 def test_pairs_beyond_a_two_way_chain_cost_chain_likeness():
-    # S = 3, all six pairs: D = 6 = D_max -> 0.  S = 4 with 7 pairs: 1 - (7 - 6) / (12 - 6).
+    # S = 3, all six pairs once each: the D_free = 4 most frequent carry 4/6 of the transitions,
+    # the share every pair being equally frequent gives -> 0.  S = 4: 8 transitions over 7 pairs
+    # (0 > 1 twice), the core of 6 carries 7/8 against a chance share of 6/12 -> 3/4.
     every_pair = np.repeat([0, 1, 2, 0, 2, 1, 0], 3)
     assert qs.transition_sparsity([every_pair], 3, min_dwell=3) == 0.0
     seven = np.repeat([0, 1, 2, 3, 0, 2, 0, 1, 3], 3)
-    assert qs.transition_sparsity([seven], 4, min_dwell=3) == pytest.approx(1 - 1 / 6)
+    assert qs.transition_sparsity([seven], 4, min_dwell=3) == pytest.approx((7 / 8 - 1 / 2) / (1 - 1 / 2))
+
+
+def test_a_rare_stray_pair_costs_in_proportion_to_how_rare_it_is():
+    # A 3-state cycle walked 20 times (60 transitions over 3 pairs) and each of the other three
+    # pairs once: the core of 4 pairs carries 61 of 63 -> (61/63 - 2/3) / (1 - 2/3).  Counting
+    # distinct pairs would score this the same as every pair equally frequent (0).
+    cycles = [0, 1, 2] * 20 + [0, 2, 1, 0]
+    sequence = np.repeat(cycles, 3)
+    expected = (61 / 63 - 2 / 3) / (1 - 2 / 3)
+    assert qs.transition_sparsity([sequence], 3, min_dwell=3) == pytest.approx(expected)
+    assert expected > 0.9
 
 
 def test_short_final_run_is_not_sporadic():

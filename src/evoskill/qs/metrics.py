@@ -33,16 +33,20 @@ def edit_distance(a, b) -> int:
 
 
 def transition_sparsity(sequences, n_states, min_dwell) -> float:
-    """Few distinct transitions and no sporadic back-and-forth: ``(1 - f_sporadic) * c``.
+    """Few transitions that matter and no sporadic back-and-forth: ``(1 - f_sporadic) * c``.
 
     ``f_sporadic`` = (transitions entering a run shorter than ``min_dwell`` samples, not
     counting the final run of each sequence, which the recording may cut short) / (all
-    transitions).  ``c = clip(1 - (D - D_free) / (D_max - D_free), 0, 1)`` is chain-likeness:
-    ``D`` distinct ordered pairs ``i -> j`` (``i != j``) over all sequences, ``S`` distinct
-    states visited, ``D_free = 2 (S - 1)`` (a chain walked both ways, as a reach and its
-    mirrored withdraw do; a cycle needs only ``S``), ``D_max = S (S - 1)`` (every pair);
-    ``c = 1`` if ``D <= D_free``.  Counted on the unfiltered sequences.  No transitions at
-    all gives 1.
+    transitions).  ``c`` is chain-likeness, by frequency: of the transitions between ``S``
+    distinct visited states over all sequences, ``p`` is the share carried by the ``D_free =
+    2 (S - 1)`` most frequent ordered pairs ``i -> j`` (``i != j``; a chain walked both ways, as
+    a reach and its mirrored withdraw do; a cycle needs only ``S``), and ``c = max(p - p0, 0) /
+    (1 - p0)`` with ``p0 = D_free / D_max``, the share they would carry if all ``D_max = S (S -
+    1)`` pairs were equally frequent.  ``c = 1`` when at most ``D_free`` pairs occur.  A stray
+    pair costs in proportion to how often it occurs, so ``c`` settles as recordings grow,
+    where a count of distinct pairs falls with every rare pair that more data brings (with
+    three states it fell to 0 once all six pairs had occurred once).  Counted on the
+    unfiltered sequences.  No transitions at all gives 1.
     """
     sequences = check_sequences(sequences, n_states)
     min_dwell = check_min_dwell(min_dwell)
@@ -53,11 +57,14 @@ def transition_sparsity(sequences, n_states, min_dwell) -> float:
     final = np.append(sequence[1:] != sequence[:-1], True)
     sporadic = np.count_nonzero(entered & ~final & (dwell < min_dwell)) / np.count_nonzero(entered)
     pair_codes = values[:-1][entered[1:]] * (values.max() + 1) + values[1:][entered[1:]]
-    D = np.unique(pair_codes).size
+    counts = np.unique(pair_codes, return_counts=True)[1]
     S = np.unique(values).size
     D_free, D_max = 2 * (S - 1), S * (S - 1)
-    chain = 1.0 if D <= D_free else 1.0 - (D - D_free) / (D_max - D_free)
-    return float((1.0 - sporadic) * chain)
+    if counts.size <= D_free:
+        return float(1.0 - sporadic)
+    core = np.sort(counts)[::-1][:D_free].sum() / counts.sum()
+    chance = D_free / D_max  # the core's share if every pair were equally frequent
+    return float((1.0 - sporadic) * max(core - chance, 0.0) / (1.0 - chance))
 
 
 def symmetry(sequences, min_dwell) -> float:
