@@ -212,13 +212,15 @@ def _export_at_end(folder, console) -> str | None:
 
 def run_summary(folder) -> dict:
     """What `status` reports (and `run --json` at the end): docs/json.md, "status"."""
+    from evoskill.search.run import RunState
+
     body, note = folder.checkpoint()
     spec = folder.spec()
     if folder.is_running():
         state = "running"
     else:
-        pending = spec.search.final_sweep and body["best"] is not None and body.get("sweep") is None
-        state = "finished" if body["finished"] and not pending else "interrupted"
+        sweep_due = RunState(**body).sweep_due(spec.search)
+        state = "finished" if body["finished"] and not sweep_due else "interrupted"
     log, sweep = body["log"], body.get("sweep")
     best = folder.best_score() if body["best"] else None
     table = folder.evaluations()

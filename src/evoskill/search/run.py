@@ -29,7 +29,7 @@ from evoskill.candidate import Candidate
 from evoskill.data import Dataset
 from evoskill.fitness import Score
 from evoskill.search.algorithms import ALGORITHMS
-from evoskill.search.config import SearchSpec
+from evoskill.search.config import SearchOptions, SearchSpec
 from evoskill.search.engine import Engine
 from evoskill.search.fidelity import Evaluation, promoted, pruned
 from evoskill.search.genome import GenomeCodec
@@ -67,6 +67,10 @@ class RunState:
     finished: str | None = None  # why the run stopped: generations | stagnation | time limit
     # after the final sweep: {"evaluations", "cache_hits", "seconds", "best_before", "evaluations_before"}
     sweep: dict | None = None
+
+    def sweep_due(self, options: SearchOptions) -> bool:
+        """Whether the final sweep is still to do once the generations are over."""
+        return options.final_sweep and self.best is not None and self.sweep is None
 
 
 def create(spec: SearchSpec, search_file: Path, out: Path, overrides: dict, dataset: Dataset) -> RunFolder:
@@ -111,7 +115,7 @@ class Search:
                            cheap=self.spec.cheap_settings(), stop=signals) as evaluator:
                 while self.state.finished is None:
                     self._generation(evaluator, signals)
-                if self.spec.search.final_sweep and self.state.sweep is None and self.state.best:
+                if self.state.sweep_due(self.spec.search):
                     self._sweep(evaluator, signals)
         return self.state
 
@@ -157,7 +161,7 @@ class Search:
         genomes = [self.codec.check(g) for g in state.population]
         candidates = [self.codec.decode(g) for g in genomes]
         new = list({c.key(): c for c in candidates if c.key() not in self.cache}.values())
-        self.console.generation_started(state, options, len(new), len(self._sweep_candidates()))
+        self.console.generation_started(state, options, len(new), len(self._unscored(self._sweep_around())))
         fresh = self._evaluate(evaluator, new)
         for evaluation in fresh:
             self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
@@ -193,8 +197,8 @@ class Search:
         signals.check()
         state = self.state
         start = time.perf_counter()
-        new = self._sweep_candidates()
-        around = sweep_around(self._best_candidate(), self.codec)
+        around = self._sweep_around()
+        new = self._unscored(around)
         self.console.sweep_started(state, len(new))
         fresh = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
         for evaluation in fresh:
@@ -208,15 +212,15 @@ class Search:
         self._save(signals, state.generation, fresh)
         self.console.sweep_finished(state)
 
-    def _best_candidate(self) -> Candidate:
-        return self.cache[self.state.best["key"]][1].score.candidate
-
-    def _sweep_candidates(self) -> list[Candidate]:
-        """The final sweep's candidates not yet fully scored (none if the run does not sweep)."""
+    def _sweep_around(self) -> list[Candidate]:
+        """The final sweep's candidates for the best so far (none if the run does not sweep)."""
         if not self.spec.search.final_sweep or self.state.best is None:
             return []
-        around = sweep_around(self._best_candidate(), self.codec)
-        return [c for c in around if c.key() not in self.cache or not self.cache[c.key()][1].full]
+        return sweep_around(self.cache[self.state.best["key"]][1].score.candidate, self.codec)
+
+    def _unscored(self, candidates: list[Candidate]) -> list[Candidate]:
+        """Those of ``candidates`` without a full evaluation in the cache."""
+        return [c for c in candidates if c.key() not in self.cache or not self.cache[c.key()][1].full]
 
     def _evaluate(self, evaluator: Evaluator, new: list[Candidate]) -> list[Evaluation]:
         """The evaluations of the new candidates: all full, or cheap first and full for the promoted."""
