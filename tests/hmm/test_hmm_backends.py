@@ -166,6 +166,25 @@ def test_both_implementations_flag_underflow_alike():
     assert _compiled.LOG_SAFE_MARGIN == kernels.LOG_SAFE_MARGIN
 
 
+def test_the_compiled_exp_is_within_one_ulp_of_numpy():
+    from evoskill.hmm import _compiled
+
+    rng = np.random.default_rng(0)
+    edges = [0.0, -1e-300, -np.log(2) / 2, -np.log(2) / 2 - 1e-12, -699.9, -700.0, -745.0,
+             -np.inf]
+    values = np.concatenate([edges, rng.uniform(-750.0, 0.0, 20_000),
+                             -np.abs(rng.normal(scale=5.0, size=20_000)), [3.0, 700.0]])
+    expected = np.exp(np.maximum(values, kernels.EXP_FLOOR))
+    result = values.copy()
+    _compiled._exp_floored(result, np.empty_like(values))
+    assert np.all(np.abs(result - expected) <= np.spacing(expected))
+    assert result[0] == 1.0 and result[-1] == np.exp(700.0)
+    assert np.all(result[5:8] == np.exp(kernels.EXP_FLOOR))  # floored, -inf included
+    with_nan = np.array([np.nan, -1.0])
+    _compiled._exp_floored(with_nan, np.empty(2))
+    assert np.isnan(with_nan[0]) and abs(with_nan[1] - np.exp(-1.0)) <= np.spacing(np.exp(-1.0))
+
+
 def _exact_left_right(means, X):
     """Log-likelihood and posteriors of a 1-D left-right chain (a_ii = a_i,i+1 = 1/2, unit
     variances) by the log-space recursions, written out here independently."""

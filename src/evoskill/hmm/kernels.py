@@ -50,9 +50,9 @@ TINY = np.finfo(float).tiny
 # with a threshold there the exact log-space lanes took 60 % of such an evaluation.
 UNDERFLOW = 1e-280
 RESCALE_EVERY = 16
-# The compiled kernels take exp(max(log_b, EXP_FLOOR)): exp is several times slower on
-# arguments whose result underflows, and a third of the emissions of a fitted model often lie
-# below -745 nats (measured with numpy's exp: 1.24 against 0.4 ms for a 724 x 45 x 8 block).
+# The compiled kernels take exp(max(log_b, EXP_FLOOR)): their exp builds 2^k in the exponent
+# bits, which needs k >= -1022 (a normal double), and a third of the emissions of a fitted
+# model often lie below -745 nats, where exp would underflow anyway.
 # What the floor adds is bounded with the other losses below the double range
 # (LOG_SAFE_MARGIN below); a lane where they could matter is recomputed in log space from the
 # exact log_b.
@@ -164,7 +164,8 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.loglikelihood(log_b, startprob, transmat, lengths, is_chain(transmat), loglik)
+        fast.specialised(log_b.shape[-1]).loglikelihood(log_b, startprob, transmat, lengths,
+                                                        is_chain(transmat), loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
