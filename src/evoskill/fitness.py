@@ -27,12 +27,14 @@ from evoskill.preprocess import Features, Preprocessor
 
 # Metric weights of the fitness (a weighted geometric mean, see evoskill.qs.combine). Symmetry
 # is reported but not weighted: it is a prior of mirrored tasks that a chain or a cycle fails,
-# and it swings between neighbouring state counts (docs/scorer.md).
+# and it swings between neighbouring state counts. The held-out likelihood is the one metric
+# that rewards states the data need; the sequence metrics are at their best for a coarse model
+# whatever the data, so it weighs 2 (docs/scorer.md, "Evoskill 0.9.0").
 DEFAULT_WEIGHTS = {
     "transition_sparsity": 1.0,
     "symmetry": 0.0,
     "determinacy": 1.0,
-    "likelihood": 1.0,
+    "likelihood": 2.0,
     "consistency": 1.0,
     "recording_independence": 1.0,
     "occupancy": 1.0,
