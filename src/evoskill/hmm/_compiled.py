@@ -199,8 +199,8 @@ def _start(log_b0, log_pi, alpha0):
 # exp(v) = 2^k exp(r) with k = round(v / ln 2) and |r| <= ln(2) / 2 (Cody-Waite range
 # reduction with fdlibm's split of ln 2, e_exp.c); exp(r) by its Taylor series to degree 13,
 # whose truncation error is below 4e-18 of the result; 2^k is written into the exponent bits.
-# Every step vectorises (libm's exp does not): 1.5 against 8.3 ns per value, within one ulp of
-# numpy's exp (measured on 250,000 values in [-745, 0]).
+# Every step vectorises (libm's exp does not): 1.5 against 8.3 ns per value on 250,000 values
+# in [-745, 0], within one ulp of numpy's exp (benchmarks/results/speed-0.9.0.md).
 LN2_HI = 6.93147180369123816490e-01
 LN2_LO = 1.90821492927058770002e-10
 INV_LN2 = 1.44269504088896338700e+00
