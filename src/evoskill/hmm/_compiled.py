@@ -415,7 +415,7 @@ Specialised = collections.namedtuple("Specialised",
 @functools.cache
 def specialised(H):
     """The emission shift, forward-backward and log-likelihood compiled for ``H`` hidden
-    positions (numba caches each H; compiling one takes about 3 s).
+    positions (numba caches each H; compiling the three takes about 8 s per H, measured).
 
     With H a compile-time constant the loops over positions are unrolled; together with
     rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
