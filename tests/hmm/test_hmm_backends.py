@@ -166,6 +166,21 @@ def test_both_implementations_flag_underflow_alike():
     assert _compiled.LOG_SAFE_MARGIN == kernels.LOG_SAFE_MARGIN
 
 
+def test_a_fit_its_scores_and_decoding_compile_one_kernel_per_state_count():
+    """Forward-backward and the log-likelihood share one compiled kernel per H (numba compiles
+    each signature anew, about 4 s): fitting, scoring and decoding, with ergodic and chain
+    transitions, must all call it with the same argument types."""
+    from evoskill.hmm import _compiled
+
+    X = np.random.default_rng(0).normal(size=(60, 2))
+    for topology in ("ergodic", "left-right"):
+        model = GaussianHMM(3, topology=topology, max_iter=3, random_state=0).fit(X, [40, 20])
+        model.score(X, [40, 20])
+        model.predict(X, [40, 20])
+    assert len(_compiled.specialised(3).lanes.signatures) == 1
+    assert len(_compiled.specialised(3).shift_emissions.signatures) == 1
+
+
 def test_the_compiled_exp_is_within_one_ulp_of_numpy():
     from evoskill.hmm import _compiled
 
@@ -292,8 +307,8 @@ def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
     results = []
     for chain in (False, True):
         gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
-        _compiled.specialised(H).forward_backward(log_b, startprob, transmat, lengths,
-                                                  chain, gamma, xi_sum, loglik)
+        _compiled.specialised(H).lanes(log_b, startprob, transmat, lengths, chain, True,
+                                       gamma, xi_sum, loglik)
         results.append((gamma, xi_sum, loglik))
     (dense_gamma, dense_xi, dense_loglik), (chain_gamma, chain_xi, chain_loglik) = results
     np.testing.assert_array_equal(chain_loglik, dense_loglik)

@@ -408,14 +408,14 @@ def _lane_scratch(Tp, H):
     return np.empty((Tp, H)), np.empty(Tp * H), np.empty((Tp, H)), np.empty((Tp, H)), np.empty(Tp)
 
 
-Specialised = collections.namedtuple("Specialised",
-                                     "shift_emissions forward_backward loglikelihood")
+Specialised = collections.namedtuple("Specialised", "shift_emissions lanes")
 
 
 @functools.cache
 def specialised(H):
-    """The emission shift, forward-backward and log-likelihood compiled for ``H`` hidden
-    positions (numba caches each H; compiling the three takes about 8 s per H, measured).
+    """The emission shift and the recursions (forward-backward, or the log-likelihood alone)
+    compiled for ``H`` hidden positions: numba caches each H; compiling both takes about 4 s
+    per H, measured.  One kernel serves both recursions, so that each H compiles them once.
 
     With H a compile-time constant the loops over positions are unrolled; together with
     rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
@@ -423,44 +423,58 @@ def specialised(H):
     """
 
     @_jit
-    def forward_backward(log_b, startprob, transmat, lengths, chain, gamma, xi_sum, loglik):
-        """Posteriors of every lane; see :func:`evoskill.hmm.kernels.forward_backward`.
+    def lanes(log_b, startprob, transmat, lengths, chain, posteriors, gamma, xi_sum, loglik):
+        """The log-likelihood (K, S) of every lane into ``loglik`` and, if ``posteriors``, the
+        posteriors; see :func:`evoskill.hmm.kernels.forward_backward`.
 
-        ``chain``: every transmat[k] is a chain, whose recursions leave the structural
-        zeros out (:func:`_chain_forward`).  Fills gamma (Tp, K, S, H) (0 on padding), xi_sum
-        (K, H, H) and loglik (K, S); ``lengths`` (S,) are the true sequence lengths.
+        ``chain``: every transmat[k] is a chain, whose recursions leave the structural zeros
+        out (:func:`_chain_forward`).  With ``posteriors``, fills gamma (Tp, K, S, H) (0 on
+        padding) and xi_sum (K, H, H); without, leaves both untouched (they may be empty), and
+        a lane whose log-likelihood is too low for the scaled recursion's losses to be
+        negligible whatever the backward variables (LOG_SAFE_MARGIN) gets the backward pass as
+        a check only (and is recomputed in log space if that finds a possible loss,
+        PRECISION_LIMIT).  ``lengths`` (S,) are the true sequence lengths.
         """
         Tp, K, S, _ = log_b.shape
         b, scale, alpha, lane_log_b, carried = _lane_scratch(Tp, H)
         counts = np.empty((H, H))
-        xi_sum[:] = 0.0
+        check_gamma = np.empty((Tp, 1, 1, H))[:, 0, 0]  # strided like a lane of gamma
+        if posteriors:
+            xi_sum[:] = 0.0
         for k in range(K):
             a = transmat[k]
             log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
             counts[:] = 0.0
             for s in range(S):
                 n = lengths[s]
-                lane_gamma = gamma[:, k, s]
-                lane_gamma[n:] = 0.0
+                lane_gamma = gamma[:, k, s] if posteriors else check_gamma
+                if posteriors:
+                    lane_gamma[n:] = 0.0
                 _exp_lane(log_b, k, s, n, b, scale)
                 if chain:
                     ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
-                    if not failed:
-                        failed = not _chain_backward(b, a, n, alpha, carried, lane_gamma, counts)
                 else:
                     ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried, H)
-                    if not failed:
+                if not failed and (posteriors or ll < np.log(n * H * H) + LOG_SAFE_MARGIN):
+                    if chain:
+                        failed = not _chain_backward(b, a, n, alpha, carried, lane_gamma, counts)
+                    else:
                         failed = not _scaled_backward(b, a, n, alpha, carried, lane_gamma, counts,
                                                       H)
                 if failed:
-                    for t in range(n):
-                        lane_log_b[t] = log_b[t, k, s]
-                    ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
-                                                    xi_sum[k])
+                    for t in range(n):  # by element: an array assignment compiles numba's
+                        for j in range(H):  # shape-mismatch message, seconds per kernel
+                            lane_log_b[t, j] = log_b[t, k, s, j]
+                    if posteriors:
+                        ll = _log_forward_backward_lane(lane_log_b, log_pi, log_a, n, lane_gamma,
+                                                        xi_sum[k])
+                    else:
+                        ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
                 loglik[k, s] = ll
-            for i in range(H):
-                for j in range(H):
-                    xi_sum[k, i, j] += a[i, j] * counts[i, j]
+            if posteriors:
+                for i in range(H):
+                    for j in range(H):
+                        xi_sum[k, i, j] += a[i, j] * counts[i, j]
 
     @_jit
     def shift_emissions(log_hidden, rows, valid, log_b, shift):
@@ -482,43 +496,7 @@ def specialised(H):
                 for j in range(H):
                     log_b[t, k, s, j] = log_hidden[k, sample, j] - peak
 
-    @_jit
-    def loglikelihood(log_b, startprob, transmat, lengths, chain, loglik):
-        """Forward log-likelihood (K, S) of every lane into ``loglik``; ``chain``: every
-        transmat[k] is a chain (see :func:`_chain_forward`).
-
-        A lane whose log-likelihood is too low for the scaled recursion's losses to be negligible
-        whatever the backward variables (LOG_SAFE_MARGIN) is checked by a backward pass, and
-        recomputed in log space if that finds a possible loss (PRECISION_LIMIT).
-        """
-        Tp, K, S, _ = log_b.shape
-        b, scale, alpha, lane_log_b, carried = _lane_scratch(Tp, H)
-        scratch_gamma = np.empty((Tp, H))
-        scratch_counts = np.empty((H, H))
-        for k in range(K):
-            a = transmat[k]
-            log_pi, log_a = _safe_log(startprob[k]), _safe_log(a)
-            for s in range(S):
-                n = lengths[s]
-                _exp_lane(log_b, k, s, n, b, scale)
-                if chain:
-                    ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
-                else:
-                    ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried, H)
-                if not failed and ll < np.log(n * H * H) + LOG_SAFE_MARGIN:
-                    if chain:
-                        failed = not _chain_backward(b, a, n, alpha, carried, scratch_gamma,
-                                                     scratch_counts)
-                    else:
-                        failed = not _scaled_backward(b, a, n, alpha, carried, scratch_gamma,
-                                                      scratch_counts, H)
-                if failed:
-                    for t in range(n):
-                        lane_log_b[t] = log_b[t, k, s]
-                    ll = _log_forward_lane(lane_log_b, log_pi, log_a, n, alpha)
-                loglik[k, s] = ll
-
-    return Specialised(shift_emissions, forward_backward, loglikelihood)
+    return Specialised(shift_emissions, lanes)
 
 
 @_jit
