@@ -8,7 +8,8 @@ then, for the best candidate:
 
 - groups: whether the chosen groups are exactly informative (no distractor; every informative
   group in, where a redundant set counts as met by either or both of its members);
-- state error: the fitted state count minus the true one;
+- state error: the qualitative state count (the fitted states less the transits,
+  ``evoskill.fitness.transits``) minus the true one;
 - NMI of its decoded states (``evoskill.fitness.segment``) against the true states;
 - the oracle: hmmlearn's diagonal HMM with the true state count on the true informative groups
   (best of three restarts by likelihood), and the same on all groups.
@@ -35,7 +36,8 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.errors import EvoskillError
-from evoskill.fitness import Settings, segment
+from evoskill.fitness import Settings, min_dwell_samples, segment, state_moments, transits
+from evoskill.qs import split
 from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
@@ -110,14 +112,18 @@ def run_task(name: str, spec, task_seed: int, population: int, generations: int,
         row.update(chosen=None, exactly_informative=False, state_error=None, nmi=None, fitness=None)
     else:
         chosen = best.candidate.groups
-        states = segment(best.candidate, dataset, settings).states
+        seg = segment(best.candidate, dataset, settings)
+        states = seg.states
+        passing = transits(split(states, seg.features.lengths), *state_moments(seg.model),
+                           min_dwell_samples(dataset, settings))
         labels = np.concatenate([r.labels for r in dataset.recordings])
         row.update(
             chosen=best.candidate.key(), chosen_groups=list(chosen), topology=best.candidate.topology,
             chosen_distractors=sorted(truth.distractors[g] for g in chosen if g in truth.distractors),
             missing=[list(s) for s in truth.required() if not set(s) & set(chosen)],
             exactly_informative=truth.exactly_informative(chosen),
-            fitted_states=best.n_states, state_error=best.n_states - truth.n_states,
+            fitted_states=best.n_states, transits=len(passing),
+            state_error=best.n_states - len(passing) - truth.n_states,
             nmi=float(normalized_mutual_info_score(labels, states)), fitness=best.fitness,
         )
     row["seconds"] = round(time.perf_counter() - start, 1)
@@ -157,7 +163,8 @@ def markdown(rows: list[dict], totals: dict, options: dict) -> str:
     ]
     for r in rows:
         chosen = "(every candidate failed)" if r["chosen"] is None else (
-            f"{'+'.join(r['chosen_groups'])}, {r['fitted_states']} {r['topology']}")
+            f"{'+'.join(r['chosen_groups'])}, {r['fitted_states']} {r['topology']}"
+            + (f" ({r['transits']} transits)" if r.get("transits") else ""))
         extra = f" (distractors: {', '.join(r['chosen_distractors'])})" if r.get("chosen_distractors") else ""
         lines.append(
             f"| {r['task']} | {r['true_states']} | {r['groups']} | {r['samples']} | {chosen}{extra} | "

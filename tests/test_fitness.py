@@ -7,7 +7,7 @@ from scipy.stats import multivariate_normal
 from evoskill.data import Dataset, Recording, load_dataset
 from evoskill import qs
 from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_seed, distinctness, evaluate,
-                             gaussian_loglik, heldout_gain, structure_states)
+                             gaussian_loglik, heldout_gain, state_moments, structure_states, transits)
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
 
@@ -224,6 +224,68 @@ def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(
                              model=model, occupancy=model.predict_proba(X, lengths).sum(axis=0),
                              loglik=model.score(X, lengths))
     assert distinctness(fitted) == pytest.approx(expected)
+
+
+def _walks(dwells, n=6):
+    """``n`` recordings walking the states 0, 1, 2 with these run lengths."""
+    return [np.repeat([0, 1, 2], dwells) for _ in range(n)]
+
+
+VARIANCES = np.ones((3, 2))
+
+
+@pytest.mark.parametrize("middle_mean, dwells, expected", [
+    ([2.0, 0.0], [50, 6, 50], (1,)),  # brief, on the way from 0 to 2: a transit
+    ([2.0, 0.5], [50, 6, 50], (1,)),  # half a standard deviation off the way: still one
+    ([2.0, 3.0], [50, 6, 50], ()),  # brief but elsewhere: a state of its own (a grasp)
+    ([2.0, 0.0], [50, 40, 50], ()),  # on the way but dwelt in: a stop half-way
+    ([2.0, 0.0], [50, 3, 50], ()),  # shorter than min_dwell: sporadic, absorbed, not counted
+])
+def test_a_transit_is_a_brief_passage_on_the_way_between_two_states(middle_mean, dwells, expected):
+    means = np.array([[0.0, 0.0], middle_mean, [4.0, 0.0]])
+    assert transits(_walks(dwells), means, VARIANCES, min_dwell=5) == expected
+
+
+def test_a_state_is_a_transit_only_if_most_of_its_visits_pass_briefly():
+    means = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+    mostly_dwelt = _walks([50, 6, 50], n=2) + _walks([50, 40, 50], n=4)
+    assert transits(mostly_dwelt, means, VARIANCES, min_dwell=5) == ()
+    mostly_brief = _walks([50, 6, 50], n=4) + _walks([50, 40, 50], n=2)
+    assert transits(mostly_brief, means, VARIANCES, min_dwell=5) == (1,)
+    # a state the recordings end in is not passed through
+    ending = [np.repeat([0, 2, 1], [50, 50, 6]) for _ in range(6)]
+    assert transits(ending, means, VARIANCES, min_dwell=5) == ()
+    # nor one they return from to where they came from (a brief excursion)
+    excursion = [np.repeat([0, 1, 0, 2], [50, 6, 50, 50]) for _ in range(6)]
+    assert transits(excursion, means, VARIANCES, min_dwell=5) == ()
+
+
+def test_a_fitted_state_that_holds_the_ramps_between_two_postures_is_a_transit():
+    # Recordings move from 0 to 6 over a ramp of 8 samples: a 3-state fit spends a state on the
+    # ramps, which the likelihood rewards, but in which the recordings never dwell.
+    rng = np.random.default_rng(1)
+    sequences = []
+    for _ in range(8):
+        ramp = np.linspace(0.0, 6.0, 10)[1:-1]
+        walk = np.concatenate([np.zeros(rng.integers(60, 80)), ramp, np.full(rng.integers(60, 80), 6.0)])
+        sequences.append(np.column_stack([walk, np.zeros_like(walk)]) + 0.3 * rng.standard_normal((walk.size, 2)))
+    X, lengths = np.vstack(sequences), np.array([len(s) for s in sequences])
+    model = GaussianHMM(3, max_iter=50, random_state=0).fit(X, lengths)
+    states = qs.split(model.predict(X, lengths), lengths)
+    ramp_state = np.argsort(np.bincount(np.concatenate(states)))[0]  # the least occupied
+    assert transits(states, model.means_, model.covars_, min_dwell=3) == (ramp_state,)
+
+
+def test_a_mixture_states_moments_are_the_whole_mixtures():
+    # one state, two equally weighted components at -1 and 3 with variance 1 and 2 (spherical)
+    model = SimpleNamespace(means_=np.array([[[-1.0], [3.0]]]), covars_=np.array([[1.0, 2.0]]),
+                            weights_=np.array([[0.5, 0.5]]), covariance="spherical", n_mix=2)
+    means, variances = state_moments(model)
+    samples = np.concatenate([np.random.default_rng(0).normal(-1, 1, 200_000),
+                              np.random.default_rng(1).normal(3, np.sqrt(2), 200_000)])
+    np.testing.assert_allclose(means, [[1.0]])
+    np.testing.assert_allclose(variances, [[5.5]])
+    assert samples.var() == pytest.approx(5.5, rel=0.01)
 
 
 def test_scored_folds_fits_and_scores_the_first_folds_only():

@@ -7,6 +7,7 @@ degenerate) comes back as a failed :class:`Score` with its reason, never as an e
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
 import time
@@ -336,16 +337,78 @@ def nearest_pairs(model: GaussianHMM) -> np.ndarray:
     Nearest by the squared distance of the means in units of the two states' variances,
     ``sum_d (mu_ad - mu_bd)^2 / (s2_ad + s2_bd)`` (the diagonal of full covariances).
     """
-    means = np.asarray(model.means_)
-    variances = np.asarray(model.covars_)
-    if model.covariance == "full":
-        variances = np.diagonal(variances, axis1=-2, axis2=-1)
-    elif model.covariance == "spherical":
-        variances = np.repeat(variances[:, None], means.shape[1], axis=1)
+    means, variances = state_moments(model)
     distance = (((means[:, None] - means[None]) ** 2) / (variances[:, None] + variances[None])).sum(-1)
     np.fill_diagonal(distance, np.inf)
     pairs = np.sort(np.column_stack([np.arange(len(means)), distance.argmin(axis=1)]), axis=1)
     return np.unique(pairs, axis=0)
+
+
+def state_moments(model: GaussianHMM) -> tuple[np.ndarray, np.ndarray]:
+    """Each state's mean and per-feature variances, (n_states, n_features) each: the diagonal
+    of full covariances; a mixture state's moments are those of the whole mixture."""
+    means, variances = np.asarray(model.means_), np.asarray(model.covars_)
+    if model.covariance == "full":
+        variances = np.diagonal(variances, axis1=-2, axis2=-1)
+    elif model.covariance == "spherical":
+        variances = np.repeat(variances[..., None], means.shape[-1], axis=-1)
+    if model.n_mix == 1:
+        return means, variances
+    weights = np.asarray(model.weights_)[..., None]
+    mean = (weights * means).sum(axis=1)
+    return mean, (weights * (variances + means ** 2)).sum(axis=1) - mean ** 2
+
+
+# A transit's visits are passages between two different states, each shorter than this share
+# of the median visit of both; its mean lies within TRANSIT_OFF_SEGMENT of the segment between
+# theirs (root mean square over the features, in its own standard deviations).
+TRANSIT_SHORTER = 0.5
+TRANSIT_OFF_SEGMENT = 1.0
+
+
+def transits(sequences, means, variances, min_dwell) -> tuple[int, ...]:
+    """The transit states of a fitted model: states that hold the way between two others.
+
+    Runs shorter than ``min_dwell`` are absorbed first (``qs.filter_short_runs``). A state is
+    a transit when at least half of its visits pass from one state to another (in one
+    sequence) and are short (``TRANSIT_SHORTER``), and its mean lies on the segment between
+    the two states it passes between most often (``TRANSIT_OFF_SEGMENT``): the trail of a
+    movement from one posture to the next, which smoothing and sampling make and which the
+    likelihood rewards modelling, but no state the skill dwells in. A brief state of its own
+    (a grasp between a reach and a lift) lies off that segment. On Robonaut the transits of
+    7-10 state fits last 6 samples against 40-70 for the true states, and lie 0.1-0.7
+    standard deviations off their segment against 1.6-3.0 (docs/scorer.md).
+    """
+    runs = [qs.runs(qs.filter_short_runs(s, min_dwell)) for s in sequences if len(s)]
+    if not runs:
+        return ()
+    visits = np.concatenate([values for values, _, _ in runs])
+    dwell = np.concatenate([length for _, _, length in runs])
+    median = np.array([np.median(dwell[visits == j]) if np.any(visits == j) else 0.0
+                       for j in range(len(means))])
+    found = []
+    for state in range(len(means)):
+        passages = []  # (from, to) of the short passages through the state
+        for values, _, length in runs:
+            for i in np.flatnonzero(values[1:-1] == state) + 1:
+                before, after = values[i - 1], values[i + 1]
+                if before != after and length[i] < TRANSIT_SHORTER * min(median[before], median[after]):
+                    passages.append((before, after))
+        if not passages or 2 * len(passages) < np.count_nonzero(visits == state):
+            continue
+        (a, b), _ = collections.Counter(tuple(sorted(p)) for p in passages).most_common(1)[0]
+        if _off_segment(means[state], variances[state], means[a], means[b]) < TRANSIT_OFF_SEGMENT:
+            found.append(state)
+    return tuple(found)
+
+
+def _off_segment(point, variances, start, end) -> float:
+    """Distance of ``point`` from the segment [start, end], root mean square over the
+    features in units of ``variances``."""
+    direction = end - start
+    along = np.clip(np.dot(point - start, direction) / max(np.dot(direction, direction), 1e-300), 0.0, 1.0)
+    residual = point - (start + along * direction)
+    return float(np.sqrt(np.mean(residual ** 2 / variances)))
 
 
 def gaussian_loglik(X_train: np.ndarray, X_test: np.ndarray, covariance: str, min_covar: float) -> float:

@@ -7,7 +7,7 @@ import pytest
 
 from evoskill import __version__, qs
 from evoskill.automaton import SCHEMA_VERSION, Automaton, build
-from evoskill.data import Dataset, load_dataset
+from evoskill.data import Dataset, Recording, load_dataset
 from evoskill.errors import AutomatonError
 from evoskill.fitness import Candidate, Settings, segment
 
@@ -168,3 +168,39 @@ def test_time_normalised_decoding_maps_t_to_the_recordings_own_samples(tiny_robo
     table = decoded.table(automaton.state_names)
     assert list(table.columns) == ["recording", "t", "state"] and len(table) == 4 * 120
     assert set(table["state"]) <= {"S1", "S2", "S3"}
+
+
+def _ramps() -> Dataset:
+    """Eight recordings that rest at one posture, move to another over 8 samples, rest there."""
+    rng = np.random.default_rng(1)
+    recordings = []
+    for i in range(8):
+        ramp = np.linspace(0.0, 6.0, 10)[1:-1]
+        walk = np.concatenate([np.zeros(rng.integers(60, 80)), ramp, np.full(rng.integers(60, 80), 6.0)])
+        values = np.column_stack([walk, 0.5 * walk]) + 0.3 * rng.standard_normal((walk.size, 2))
+        recordings.append(Recording(name=f"r{i + 1}", location=1, repetition=i + 1, columns=("x", "y"),
+                                    values=values, rate_hz=10.0))
+    return Dataset("ramps", {"pose": ("x", "y")}, recordings)
+
+
+def test_an_automaton_names_the_transit_state_that_holds_the_ramps(tmp_path):
+    automaton = build(Candidate(("pose",), 3, "ergodic"), _ramps(), Settings())
+    assert len(automaton.transits) == 1 and automaton.n_qualitative_states == 2
+    transit = automaton.state_names[automaton.transits[0]]
+    assert automaton.states_summary() == f"2 qualitative states (3 fitted; {transit} is a transit)"
+    node = next(line for line in automaton.to_dot().splitlines() if f'"{transit}\\ntransit' in line)
+    assert "style=dashed" in node
+    automaton.save(tmp_path / "a.json")  # transits are read off the stored model and sequences
+    assert Automaton.load(tmp_path / "a.json").transits == automaton.transits
+
+
+def test_an_automaton_without_transits_counts_every_state(wiping_automaton):
+    assert wiping_automaton.transits == ()
+    assert wiping_automaton.states_summary() == "3 qualitative states"
+    assert "dashed" not in wiping_automaton.to_dot()
+
+
+def test_the_summary_names_every_transit(wiping_automaton):
+    automaton = replace(wiping_automaton)
+    automaton.__dict__["transits"] = (0, 2)  # as if computed: the property caches here
+    assert automaton.states_summary() == "1 qualitative state (3 fitted; S1 and S3 are transits)"

@@ -300,6 +300,9 @@ def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, m
         def to_dot(self):
             return "digraph fake {}\n"
 
+        def states_summary(self):
+            return "2 qualitative states"
+
     def build(candidate, dataset, settings, provenance):
         calls.append((candidate, dataset, settings, provenance))
         return FakeAutomaton()
@@ -307,7 +310,8 @@ def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, m
     monkeypatch.setattr("evoskill.automaton.export.build", build)
     out = tmp_path / "best.dot"
     assert main(["export", str(reference), "--format", "dot", "-o", str(out)]) == 0
-    assert out.read_text() == "digraph fake {}\n" and f"to {out}" in capsys.readouterr().out
+    assert out.read_text() == "digraph fake {}\n"
+    assert f"to {out}: 2 qualitative states" in capsys.readouterr().out
     folder = RunFolder(reference)
     candidate, dataset, settings, provenance = calls[0]
     assert candidate == folder.best() and candidate.key() == outcome(reference)[2]["key"]

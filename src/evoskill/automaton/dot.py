@@ -5,7 +5,7 @@ except for tied topologies such as ``symmetric``), with its self-transition prob
 i -> j (i != j) carries ``a_ij / (1 - a_ii)``, the probability of going to j *when leaving* i,
 and is drawn when that is at least ``threshold``: self-transitions dominate a sampled HMM, so the
 raw off-diagonal entries say little. Edges between consecutive states of the typical visit order
-are highlighted, and so are the states on it.
+are highlighted, and so are the states on it; transit states (``Automaton.transits``) are dashed.
 """
 
 from __future__ import annotations
@@ -38,9 +38,12 @@ def to_dot(automaton, threshold: float = DEFAULT_THRESHOLD) -> str:
         '  node [shape=circle, fontname="Helvetica"];',
         '  edge [fontname="Helvetica", fontsize=10];',
     ]
+    transits = set(automaton.transits)
     for h, state in enumerate(emission_of):
-        label = f"{automaton.state_names[state]}\nstay {model.transmat_[h, h]:.3f}"
+        kind = "\ntransit" if state in transits else ""
+        label = f"{automaton.state_names[state]}{kind}\nstay {model.transmat_[h, h]:.3f}"
         style = f', color="{HIGHLIGHT}", penwidth=2' if state in typical else ""
+        style += ", style=dashed" if state in transits else ""
         start = ", peripheries=2" if model.startprob_[h] >= threshold else ""
         lines.append(f"  h{h} [label={_quote(label)}{style}{start}];")
     leave = leave_probabilities(model.transmat_)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from evoskill.atomic import write_atomic
-from evoskill.automaton.model import build
+from evoskill.automaton.model import Automaton, build
 from evoskill.search.store import RunFolder, RunFolderError
 
 FORMATS = ("json", "dot")
@@ -25,8 +25,9 @@ def default_path(folder: RunFolder, fmt: str) -> Path:
     return folder.best_dir / f"automaton.{fmt}"
 
 
-def export_best(folder: RunFolder, outputs: dict[str, Path]) -> None:
-    """Build the best candidate's automaton once and write it to ``outputs`` (format -> path)."""
+def export_best(folder: RunFolder, outputs: dict[str, Path]) -> Automaton:
+    """Build the best candidate's automaton once, write it to ``outputs`` (format -> path) and
+    return it."""
     candidate = folder.best()
     if candidate is None:
         raise RunFolderError(f"{folder.path} has no scored candidate yet: nothing to export")
@@ -36,3 +37,4 @@ def export_best(folder: RunFolder, outputs: dict[str, Path]) -> None:
             automaton.save(path)
         else:
             write_atomic(path, automaton.to_dot())
+    return automaton

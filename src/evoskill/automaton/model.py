@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -58,6 +59,30 @@ class Automaton:
     @property
     def n_states(self) -> int:
         return self.model.n_states
+
+    @functools.cached_property
+    def transits(self) -> tuple[int, ...]:
+        """Emission states that hold the way between two others in the training sequences, not
+        a state the skill dwells in (``fitness.transits``; computed from the stored model and
+        sequences, so files of any version have them)."""
+        return fitness.transits(list(self.sequences.values()), *fitness.state_moments(self.model),
+                                self.min_dwell)
+
+    @property
+    def n_qualitative_states(self) -> int:
+        """The states the skill dwells in: the emission states less the transits."""
+        return self.n_states - len(self.transits)
+
+    def states_summary(self) -> str:
+        """The state count in words, e.g. "6 qualitative states (8 fitted; S3 and S7 are
+        transits)"."""
+        counted = f"{self.n_qualitative_states} qualitative state" + ("" if self.n_qualitative_states == 1 else "s")
+        if not self.transits:
+            return counted
+        names = [self.state_names[s] for s in self.transits]
+        listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        verb = "is a transit" if len(names) == 1 else "are transits"
+        return f"{counted} ({self.n_states} fitted; {listed} {verb})"
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the JSON document (docs/automaton.md) atomically."""

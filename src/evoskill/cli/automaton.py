@@ -148,7 +148,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         f"  transition F1 (within {result.tolerance} samples)      {result.transition_f1:.4f}"
         f"  (precision {result.transition_precision:.4f}, recall {result.transition_recall:.4f})"
     )
-    print(f"  states {result.n_states} ({result.n_states_used} used), labels {result.n_labels}")
+    print(f"  states {result.n_states} ({result.n_states_used} used), labels {result.n_labels}; "
+          f"{automaton.states_summary()}")
     return 0
 
 

@@ -197,7 +197,7 @@ def _export_at_end(folder, console) -> str | None:
     from evoskill.automaton.export import FORMATS, default_path, export_best
 
     try:
-        export_best(folder, {fmt: default_path(folder, fmt) for fmt in FORMATS})
+        automaton = export_best(folder, {fmt: default_path(folder, fmt) for fmt in FORMATS})
     except ImportError:
         console.message("the automaton export is not available in this installation; skipped best/")
         return None
@@ -206,7 +206,7 @@ def _export_at_end(folder, console) -> str | None:
             f"the search finished, but exporting its best automaton failed ({type(error).__name__}: {error}); "
             f"retry with `evoskill export {folder.path}`"
         ) from error
-    console.message(f"wrote the best automaton to {folder.best_dir}/")
+    console.message(f"wrote the best automaton to {folder.best_dir}/: {automaton.states_summary()}")
     return str(folder.best_dir)
 
 
@@ -287,10 +287,10 @@ def _export(args: argparse.Namespace) -> int:
     path = Path(args.output) if args.output else default_path(folder, args.format)
     check_output(path, force=args.force, inputs=folder.records(), default=args.output is None)
     try:
-        export_best(folder, {args.format: path})
+        automaton = export_best(folder, {args.format: path})
     except ImportError as error:
         raise EvoskillError(f"the automaton export is not available in this installation ({error})") from None
-    print(f"wrote the best automaton ({args.format}) to {path}")
+    print(f"wrote the best automaton ({args.format}) to {path}: {automaton.states_summary()}")
     return 0
 
 

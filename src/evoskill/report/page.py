@@ -114,7 +114,7 @@ def _summary(automaton: Automaton, run: str) -> str:
         "dataset": automaton.dataset,
         "groups": ", ".join(automaton.candidate.groups),
         "columns": ", ".join(automaton.preprocessor.columns),
-        "states": f"{automaton.n_states} ({', '.join(automaton.state_names)})",
+        "states": f"{automaton.states_summary()}: {', '.join(automaton.state_names)}",
         "topology": automaton.model.topology,
         "typical visit order": " ".join(automaton.state_names[s] for s in automaton.typical_visits),
         "fitness": f"{automaton.fitness:.4f}",
