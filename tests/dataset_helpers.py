@@ -82,3 +82,15 @@ def assert_same_dataset(a: Dataset, b: Dataset) -> None:
             assert (x is None) == (y is None)
             if x is not None:
                 assert np.array_equal(x, y)
+
+
+def ramp_walks(n=8, seed=1):
+    """``n`` 2-column recordings that rest at (0, 0), move to (6, 3) over 8 samples and rest
+    there: a 3-state fit spends a state on the ramps, in which the recordings never dwell."""
+    rng = np.random.default_rng(seed)
+    walks = []
+    for _ in range(n):
+        ramp = np.linspace(0.0, 6.0, 10)[1:-1]
+        walk = np.concatenate([np.zeros(rng.integers(60, 80)), ramp, np.full(rng.integers(60, 80), 6.0)])
+        walks.append(np.column_stack([walk, 0.5 * walk]) + 0.3 * rng.standard_normal((walk.size, 2)))
+    return walks

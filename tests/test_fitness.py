@@ -11,6 +11,8 @@ from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_se
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
 
+from dataset_helpers import ramp_walks
+
 INFORMATIVE = ("SF", "SM", "T")
 
 
@@ -261,14 +263,7 @@ def test_a_state_is_a_transit_only_if_most_of_its_visits_pass_briefly():
 
 
 def test_a_fitted_state_that_holds_the_ramps_between_two_postures_is_a_transit():
-    # Recordings move from 0 to 6 over a ramp of 8 samples: a 3-state fit spends a state on the
-    # ramps, which the likelihood rewards, but in which the recordings never dwell.
-    rng = np.random.default_rng(1)
-    sequences = []
-    for _ in range(8):
-        ramp = np.linspace(0.0, 6.0, 10)[1:-1]
-        walk = np.concatenate([np.zeros(rng.integers(60, 80)), ramp, np.full(rng.integers(60, 80), 6.0)])
-        sequences.append(np.column_stack([walk, np.zeros_like(walk)]) + 0.3 * rng.standard_normal((walk.size, 2)))
+    sequences = ramp_walks()  # the likelihood rewards a state for the ramps
     X, lengths = np.vstack(sequences), np.array([len(s) for s in sequences])
     model = GaussianHMM(3, max_iter=50, random_state=0).fit(X, lengths)
     states = qs.split(model.predict(X, lengths), lengths)

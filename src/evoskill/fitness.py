@@ -386,17 +386,16 @@ def transits(sequences, means, variances, min_dwell) -> tuple[int, ...]:
     dwell = np.concatenate([length for _, _, length in runs])
     median = np.array([np.median(dwell[visits == j]) if np.any(visits == j) else 0.0
                        for j in range(len(means))])
+    passages = collections.defaultdict(list)  # state -> its short passages, (from, to) sorted
+    for values, _, length in runs:
+        for before, state, after, n in zip(values[:-2], values[1:-1], values[2:], length[1:-1]):
+            if before != after and n < TRANSIT_SHORTER * min(median[before], median[after]):
+                passages[state].append((min(before, after), max(before, after)))
     found = []
     for state in range(len(means)):
-        passages = []  # (from, to) of the short passages through the state
-        for values, _, length in runs:
-            for i in np.flatnonzero(values[1:-1] == state) + 1:
-                before, after = values[i - 1], values[i + 1]
-                if before != after and length[i] < TRANSIT_SHORTER * min(median[before], median[after]):
-                    passages.append((before, after))
-        if not passages or 2 * len(passages) < np.count_nonzero(visits == state):
+        if 2 * len(passages[state]) < max(np.count_nonzero(visits == state), 1):
             continue
-        (a, b), _ = collections.Counter(tuple(sorted(p)) for p in passages).most_common(1)[0]
+        (a, b), _ = collections.Counter(passages[state]).most_common(1)[0]
         if _off_segment(means[state], variances[state], means[a], means[b]) < TRANSIT_OFF_SEGMENT:
             found.append(state)
     return tuple(found)

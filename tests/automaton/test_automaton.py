@@ -11,6 +11,8 @@ from evoskill.data import Dataset, Recording, load_dataset
 from evoskill.errors import AutomatonError
 from evoskill.fitness import Candidate, Settings, segment
 
+from dataset_helpers import ramp_walks
+
 
 @pytest.fixture(scope="module")
 def saved(wiping_automaton, tmp_path_factory):
@@ -172,14 +174,8 @@ def test_time_normalised_decoding_maps_t_to_the_recordings_own_samples(tiny_robo
 
 def _ramps() -> Dataset:
     """Eight recordings that rest at one posture, move to another over 8 samples, rest there."""
-    rng = np.random.default_rng(1)
-    recordings = []
-    for i in range(8):
-        ramp = np.linspace(0.0, 6.0, 10)[1:-1]
-        walk = np.concatenate([np.zeros(rng.integers(60, 80)), ramp, np.full(rng.integers(60, 80), 6.0)])
-        values = np.column_stack([walk, 0.5 * walk]) + 0.3 * rng.standard_normal((walk.size, 2))
-        recordings.append(Recording(name=f"r{i + 1}", location=1, repetition=i + 1, columns=("x", "y"),
-                                    values=values, rate_hz=10.0))
+    recordings = [Recording(name=f"r{i + 1}", location=1, repetition=i + 1, columns=("x", "y"),
+                            values=values, rate_hz=10.0) for i, values in enumerate(ramp_walks())]
     return Dataset("ramps", {"pose": ("x", "y")}, recordings)
 
 
