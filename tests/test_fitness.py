@@ -184,6 +184,9 @@ class _RecordingFit:
         self.trained.append((X.copy(), list(lengths)))
         return self
 
+    def with_background(self, mean, covar, weight):
+        return self
+
     def score(self, X, lengths):
         return 0.0
 
@@ -210,6 +213,27 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
         X_test = X[~np.isin(X[:, 0], X_train[:, 0])]
         expected -= gaussian_loglik(X_train, X_test, "diag", 1e-3)
     assert gain == pytest.approx(expected / X.size)
+
+
+def test_a_held_out_state_the_training_half_never_saw_costs_a_bounded_amount(monkeypatch):
+    # Two recordings; the second ends in a posture that only its held-out half holds (a branch
+    # taken once), half-way between the two others: one Gaussian explains it, no state does.
+    rng = np.random.default_rng(0)
+    postures = [np.repeat([[0.0, 0.0], [6.0, 0.0]], 100, axis=0),
+                np.repeat([[0.0, 0.0], [6.0, 0.0], [0.0, 0.0], [3.0, 0.0]], 50, axis=0)]
+    X = np.vstack(postures) + 0.3 * rng.standard_normal((400, 2))
+    features = Features(X, np.array([200, 200]), ["r0", "r1"], None, None)
+
+    def fit(X_train, lengths):
+        return GaussianHMM(2, max_iter=30, random_state=0).fit(X_train, lengths)
+
+    gain = heldout_gain(features, fit, 2, "diag", scored=1)
+    # each held-out sample is explained at least as well as by the background Gaussian at
+    # weight 1 / (n_train + 1), whatever the states: the gain per value is bounded below
+    assert gain >= np.log(1 / 201) / 2
+    monkeypatch.setattr(GaussianHMM, "with_background", lambda model, *args: model)
+    undefended = heldout_gain(features, fit, 2, "diag", scored=1)
+    assert undefended < -1 < 0 < gain  # without it, one unseen posture swamps every other sample
 
 
 @pytest.mark.parametrize("pattern, expected", [([0, 1, 2], 1.0), ([0, 1, 0], 2 / 3)])

@@ -294,6 +294,14 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
     the search scores one, a deterministic half-split in the spirit of Celeux and Durand's
     half-sampling (Comput. Stat. 2008), at half the cost of both. Per sample and per
     dimension, the gain compares feature sets of different sizes.
+
+    The HMM scores the held-out block with the baseline Gaussian mixed into every state at
+    weight ``1 / (n_train + 1)`` (``GaussianHMM.with_background``; the chance of a sample
+    from a source not seen in ``n_train`` samples, as in a Chinese-restaurant prior with
+    concentration 1). A held-out sample unlike every state, from a branch or a posture that
+    only the held-out half holds, then costs at most ``log(n_train + 1)`` nats against the
+    baseline instead of tens per dimension, and cannot swamp what the states explain of the
+    other samples (docs/scorer.md, 0.11.0).
     """
     blocks = [np.array_split(sequence, folds) for sequence in features.sequences()]
     gain, n_values = 0.0, 0
@@ -303,7 +311,9 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
         test = [parts[h] for parts, h in zip(blocks, held) if len(parts[h])]
         X_train, X_test = np.concatenate(train), np.concatenate(test)
         model = fit_hmm(X_train, [len(s) for s in train])
-        hmm_loglik = model.score(X_test, [len(s) for s in test])
+        mean, covar = gaussian_fit(X_train, covariance, model.min_covar)
+        defended = model.with_background(mean, covar, 1.0 / (len(X_train) + 1))
+        hmm_loglik = defended.score(X_test, [len(s) for s in test])
         gain += hmm_loglik - gaussian_loglik(X_train, X_test, covariance, model.min_covar)
         n_values += X_test.size
     return gain / n_values
@@ -410,21 +420,28 @@ def _off_segment(point, variances, start, end) -> float:
     return float(np.sqrt(np.mean(residual ** 2 / variances)))
 
 
+def gaussian_fit(X, covariance, min_covar):
+    """Mean and covariance parameter (in the HMM's form for ``covariance``) of one Gaussian
+    fitted to ``X``, its eigenvalues (variances) floored at ``min_covar`` as in the HMM."""
+    d = X.shape[1]
+    if covariance == "full":
+        eigenvalues, vectors = np.linalg.eigh(np.cov(X, rowvar=False, bias=True).reshape(d, d))
+        return X.mean(axis=0), (vectors * np.maximum(eigenvalues, min_covar)) @ vectors.T
+    variances = np.maximum(X.var(axis=0), min_covar)
+    return X.mean(axis=0), (variances if covariance == "diag" else np.float64(variances.mean()))
+
+
 def gaussian_loglik(X_train: np.ndarray, X_test: np.ndarray, covariance: str, min_covar: float) -> float:
     """Log-likelihood of ``X_test`` under one Gaussian fitted to ``X_train``.
 
     Variances (eigenvalues for full covariances) are floored at ``min_covar``, as in the HMM.
     """
-    centred = X_test - X_train.mean(axis=0)
-    d = X_train.shape[1]
+    mean, covar = gaussian_fit(X_train, covariance, min_covar)
+    centred, d = X_test - mean, X_train.shape[1]
     if covariance == "full":
-        eigenvalues, vectors = np.linalg.eigh(np.cov(X_train, rowvar=False, bias=True).reshape(d, d))
-        eigenvalues = np.maximum(eigenvalues, min_covar)
+        eigenvalues, vectors = np.linalg.eigh(covar)
         projected = centred @ vectors
     else:
-        eigenvalues = np.maximum(X_train.var(axis=0), min_covar)
-        if covariance == "spherical":
-            eigenvalues = np.full(d, eigenvalues.mean())
-        projected = centred
+        eigenvalues, projected = np.broadcast_to(covar, (d,)), centred
     log_norm = d * np.log(2 * np.pi) + np.log(eigenvalues).sum()
     return float(-0.5 * (len(X_test) * log_norm + (projected**2 / eigenvalues).sum()))

@@ -354,6 +354,44 @@ def test_the_unconstrained_model_keeps_the_emissions_and_drops_the_order(topolog
         model.unconstrained([0.5, 1.5, 0.5])
 
 
+def _forward_loglik(model, log_b):
+    """log p(X) of one sequence by the forward recursion, from (T, n_hidden) log emissions."""
+    from scipy.special import logsumexp
+
+    alpha = np.log(model.startprob_) + log_b[0]
+    for row in log_b[1:]:
+        alpha = logsumexp(alpha[:, None] + np.log(model.transmat_), axis=0) + row
+    return logsumexp(alpha)
+
+
+@pytest.mark.parametrize("covariance", ["diag", "full", "spherical"])
+def test_a_background_component_mixes_one_gaussian_into_every_state(covariance, chain_data):
+    from scipy.stats import multivariate_normal
+
+    _, X, lengths, _ = chain_data
+    model = GaussianHMM(3, covariance=covariance, max_iter=10, random_state=0).fit(X, lengths)
+    mean = X.mean(axis=0)
+    covar = {"diag": X.var(axis=0), "full": np.cov(X, rowvar=False), "spherical": X.var()}[covariance]
+    mixed = model.with_background(mean, covar, 0.01)
+    assert mixed.n_mix == 2 and model.n_mix == 1
+    np.testing.assert_allclose(mixed.weights_, [[0.99, 0.01]] * 3)
+    # the forward recursion over the mixed densities (1 - w) b_s(x) + w g(x), by hand
+    sequence = X[:lengths[0]]
+    full_covar = {"diag": np.diag, "full": np.asarray, "spherical": lambda c: c * np.eye(X.shape[1])}[covariance]
+    state_density = np.column_stack([
+        multivariate_normal(model.means_[s], full_covar(model.covars_[s])).pdf(sequence) for s in range(3)])
+    background = multivariate_normal(mean, full_covar(covar)).pdf(sequence)
+    log_b = np.log(0.99 * state_density + 0.01 * background[:, None])
+    assert mixed.score(sequence) == pytest.approx(_forward_loglik(model, log_b), rel=1e-9)
+    # a sample unlike every state costs at most -log(w) nats below the background's density
+    far = mean + 40.0
+    bound = np.log(0.01) + multivariate_normal(mean, full_covar(covar)).logpdf(far)
+    assert mixed.score(far[None]) == pytest.approx(bound, abs=1e-6)  # the states add ~nothing
+    assert model.score(far[None]) < bound - 100
+    with pytest.raises(ValueError, match=r"weight must lie in \(0, 1\)"):
+        model.with_background(mean, covar, 1.0)
+
+
 def test_full_covariance_design_of_products_equals_whitened_products():
     """Full-covariance densities and moments: the design of feature products (few features)
     and the whitened products (many) give the same numbers."""

@@ -306,6 +306,31 @@ class GaussianHMM(BaseEstimator):
         free.topology_ = make_topology("ergodic", N)
         return free
 
+    def with_background(self, mean, covar, weight) -> GaussianHMM:
+        """This model with one more Gaussian, ``(mean, covar)`` in its covariance type, in every
+        state's emission mixture at ``weight`` (the other components scaled by ``1 - weight``).
+
+        Scoring new data with it bounds what a sample unlike every state can cost: at most
+        ``-log(weight)`` nats below that Gaussian's density.
+        """
+        check_is_fitted(self, "means_")
+        N, M = self.n_states, self.n_mix
+        if not 0.0 < weight < 1.0:
+            raise ValueError(f"weight must lie in (0, 1), got {weight!r}")
+        extra = (N, 1) + np.shape(covar)
+        mixed = GaussianHMM(N, covariance=self.covariance, n_mix=M + 1, topology=self.topology,
+                            min_covar=self.min_covar, random_state=self.random_state)
+        mixed.startprob_, mixed.transmat_ = np.copy(self.startprob_), np.copy(self.transmat_)
+        mixed.means_ = np.concatenate([np.reshape(self.means_, (N, M, -1)),
+                                       np.broadcast_to(mean, (N, 1, np.size(mean)))], axis=1)
+        mixed.covars_ = np.concatenate([np.reshape(self.covars_, (N, M) + np.shape(covar)),
+                                        np.broadcast_to(covar, extra)], axis=1)
+        weights = np.reshape(getattr(self, "weights_", np.ones((N, 1))), (N, M))
+        mixed.weights_ = np.concatenate([(1.0 - weight) * weights, np.full((N, 1), weight)], axis=1)
+        mixed.n_features_in_ = np.size(mean)
+        mixed.topology_ = self.topology_
+        return mixed
+
     def sample(self, n_samples=1, random_state=None):
         """One sequence of ``n_samples`` from the model: (X, emission-state path)."""
         check_is_fitted(self, "means_")
