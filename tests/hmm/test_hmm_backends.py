@@ -168,17 +168,36 @@ def test_both_implementations_flag_underflow_alike():
 
 def test_a_fit_its_scores_and_decoding_compile_one_kernel_per_state_count():
     """Forward-backward and the log-likelihood share one compiled kernel per H (numba compiles
-    each signature anew, about 4 s): fitting, scoring and decoding, with ergodic and chain
-    transitions, must all call it with the same argument types."""
+    each signature anew, about 4 s): fitting, scoring and decoding must all call it with the
+    same argument types. Chains, and more than UNROLLED_UP_TO positions, share one kernel."""
     from evoskill.hmm import _compiled
 
     X = np.random.default_rng(0).normal(size=(60, 2))
-    for topology in ("ergodic", "left-right"):
-        model = GaussianHMM(3, topology=topology, max_iter=3, random_state=0).fit(X, [40, 20])
+    for topology, n_states in (("ergodic", 3), ("left-right", 3), ("symmetric", 7)):
+        model = GaussianHMM(n_states, topology=topology, max_iter=3, random_state=0).fit(X, [40, 20])
         model.score(X, [40, 20])
         model.predict(X, [40, 20])
+    assert _compiled.specialised(3, chain=True) is _compiled.specialised(13) is _compiled._compile(0)
     assert len(_compiled.specialised(3).lanes.signatures) == 1
     assert len(_compiled.specialised(3).shift_emissions.signatures) == 1
+    assert len(_compiled._compile(0).lanes.signatures) == 1  # the left-right fit and the symmetric
+    assert len(_compiled._compile(0).shift_emissions.signatures) == 1  # (13 positions) share it
+
+
+@pytest.mark.parametrize("topology", ["ergodic", "left-right"])
+def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology):
+    from evoskill.hmm import _compiled
+
+    log_b, startprob, transmat, lengths = random_lanes(5, 2, S=3, T=60, H=5, topology=topology)
+    chain = kernels.is_chain(transmat)
+    results = []
+    for fixed in (5, 0):
+        gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, 5, 5)), np.empty((2, 3))
+        _compiled._compile(fixed).lanes(log_b, startprob, transmat, lengths, chain, True,
+                                        gamma, xi_sum, loglik)
+        results.append((gamma, xi_sum, loglik))
+    for unrolled, generic in zip(*results):
+        np.testing.assert_array_equal(generic, unrolled)
 
 
 def test_the_compiled_exp_is_within_one_ulp_of_numpy():

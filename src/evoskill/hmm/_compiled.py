@@ -411,11 +411,25 @@ def _lane_scratch(Tp, H):
 Specialised = collections.namedtuple("Specialised", "shift_emissions lanes")
 
 
-@functools.cache
-def specialised(H):
+# Hidden positions up to which dense transitions get kernels of their own.
+UNROLLED_UP_TO = 12
+
+
+def specialised(H, chain=False):
     """The emission shift and the recursions (forward-backward, or the log-likelihood alone)
-    compiled for ``H`` hidden positions: numba caches each H; compiling both takes about 4 s
-    per H, measured.  One kernel serves both recursions, so that each H compiles them once.
+    for ``H`` hidden positions: compiled for this H up to ``UNROLLED_UP_TO``, beyond it, and
+    for ``chain`` transitions, one pair of kernels that reads H from the arrays. A chain's
+    recursion visits two predecessors per position, so unrolling gains nothing there (per
+    pass, generic / unrolled: 0.67-1.08 on chains of 6-23 positions, 1.1-1.8 on dense
+    transitions of 3-12), and a search's symmetric chains would add 11 counts to compile."""
+    return _compile(H if H <= UNROLLED_UP_TO and not chain else 0)
+
+
+@functools.cache
+def _compile(fixed):
+    """The kernels for ``fixed`` hidden positions (0: any): numba caches each; compiling both
+    takes about 4 s, measured.  One kernel serves both recursions, so that each H compiles
+    them once.
 
     With H a compile-time constant the loops over positions are unrolled; together with
     rescaling only when a sum falls below ``RESCALE_BELOW`` (the division then leaves the
@@ -435,7 +449,8 @@ def specialised(H):
         a check only (and is recomputed in log space if that finds a possible loss,
         PRECISION_LIMIT).  ``lengths`` (S,) are the true sequence lengths.
         """
-        Tp, K, S, _ = log_b.shape
+        Tp, K, S, H = log_b.shape
+        H = fixed if fixed else H
         b, scale, alpha, lane_log_b, carried = _lane_scratch(Tp, H)
         counts = np.empty((H, H))
         check_gamma = np.empty((Tp, 1, 1, H))[:, 0, 0]  # strided like a lane of gamma
@@ -481,7 +496,8 @@ def specialised(H):
         """Time-major emissions (Tp, K, S, H) shifted by their per-sample maximum into the
         shifts (K, Tp * S), which must hold zeros; see
         :func:`evoskill.hmm.kernels.shift_emissions`."""
-        Tp, K, S, _ = log_b.shape
+        Tp, K, S, H = log_b.shape
+        H = fixed if fixed else H
         for k in range(K):
             for row in range(Tp * S):
                 if not valid[row]:

@@ -167,9 +167,9 @@ def loglikelihood(log_b, startprob, transmat, lengths):
     if fast is not None:
         loglik = np.empty(log_b.shape[1:3])
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.specialised(log_b.shape[-1]).lanes(log_b, startprob, transmat, lengths,
-                                                is_chain(transmat), False, _NO_GAMMA, _NO_XI,
-                                                loglik)
+        chain = is_chain(transmat)
+        fast.specialised(log_b.shape[-1], chain).lanes(log_b, startprob, transmat, lengths, chain,
+                                                       False, _NO_GAMMA, _NO_XI, loglik)
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
@@ -239,8 +239,9 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         gamma = space.array("gamma", log_b.shape)
         xi_sum, loglik = np.empty((K, H, H)), np.empty((K, S))
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
-        fast.specialised(H).lanes(log_b, startprob, transmat, lengths, is_chain(transmat),
-                                  True, gamma, xi_sum, loglik)
+        chain = is_chain(transmat)
+        fast.specialised(H, chain).lanes(log_b, startprob, transmat, lengths, chain, True,
+                                         gamma, xi_sum, loglik)
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
