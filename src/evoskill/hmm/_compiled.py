@@ -421,7 +421,8 @@ def specialised(H, chain=False):
     for ``chain`` transitions, one pair of kernels that reads H from the arrays. A chain's
     recursion visits two predecessors per position, so unrolling gains nothing there (per
     pass, generic / unrolled: 0.67-1.08 on chains of 6-23 positions, 1.1-1.8 on dense
-    transitions of 3-12), and a search's symmetric chains would add 11 counts to compile."""
+    transitions of 3-12), and the symmetric chains of a search (3-23 positions) compiled a
+    kernel each."""
     return _compile(H if H <= UNROLLED_UP_TO and not chain else 0)
 
 
