@@ -42,7 +42,7 @@ from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
-from evoskill.search.run import sweep_around
+from evoskill.search.run import subset_leaders, sweep_around
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -68,7 +68,7 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             if generation < generations - 1:
                 genomes = engine.ask(rng)
         if sweep and any(s.ok for s in cache.values()):
-            around = sweep_around(_best(cache).candidate, codec)
+            around = sweep_around(subset_leaders(cache.values()), codec)
             cache.update((s.candidate.key(), s)
                          for s in evaluator.map([c for c in around if c.key() not in cache]))
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)

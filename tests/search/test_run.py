@@ -9,10 +9,12 @@ from pathlib import Path
 import pytest
 from search_helpers import outcome, read_csv, write_search
 
+from evoskill.candidate import Candidate
 from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search import parallel
-from evoskill.search.run import Search
+from evoskill.search.genome import GenomeCodec, GenomeSpace
+from evoskill.search.run import SWEPT_SUBSETS, Search, subset_leaders, sweep_around
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
@@ -69,15 +71,46 @@ def test_a_run_writes_the_documented_folder(folder, reference):
     assert float(generations[-1]["best_fitness"]) == max(fitness)
     best_fitness = [float(g["best_fitness"]) for g in generations]
     assert best_fitness == sorted(best_fitness)
-    # the final sweep: every state count x topology of the generations' best groups, under generation 4
-    groups = generations[-1]["best_key"].split("|")[0]
-    around = {f"{groups}|states={k}|topology={t}|drop=2/harsh" for k in (3, 4) for t in ("ergodic", "left-right")}
+    # the final sweep, under generation 4: every state count x topology of the best candidate of
+    # each of the three best group subsets of the generations (every gene but those two is fixed here)
+    ranked = sorted((e for e in evaluations if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
+    subsets = list(dict.fromkeys(e["groups"] for e in ranked))[:SWEPT_SUBSETS]
+    assert subsets[0] == generations[-1]["best_key"].split("|")[0] and len(subsets) == SWEPT_SUBSETS
+    around = {f"{groups}|states={k}|topology={t}|drop=2/harsh"
+              for groups in subsets for k in (3, 4) for t in ("ergodic", "left-right")}
     swept = {e["key"] for e in everything if e["generation"] == "4"}
     assert swept == around - {e["key"] for e in evaluations} and swept
     assert best["fitness"] == max(float(e["fitness"]) for e in everything)
     assert best["key"] in around
     assert (reference / "checkpoint.prev.json").exists() and (reference / "best" / "automaton.json").exists()
     assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_the_sweep_takes_the_best_candidate_of_each_of_the_best_group_subsets():
+    def score(groups, k, fitness, failure=None, **genes):
+        return Score(Candidate(groups, k, **genes), fitness, {}, k, 5, 0.0, failure)
+
+    scores = [
+        score(("A",), 4, 0.80), score(("A",), 5, 0.90), score(("B",), 3, 0.85),
+        score(("A", "B"), 2, 0.95, failure="degenerate: one state"),  # failed: never a leader
+        score(("C",), 2, 0.70), score(("C",), 6, 0.85, topology="symmetric"),  # ties B, larger key
+        score(("B",), 3, 0.88, covariance="full"),  # another gene: another subset
+        score(("D",), 2, 0.60),
+    ]
+    leaders = subset_leaders(scores)
+    assert [c.key() for c in leaders] == [
+        "A|states=5|topology=ergodic|drop=2/harsh",
+        "B|states=3|topology=ergodic|drop=2/harsh|covariance=full",
+        "B|states=3|topology=ergodic|drop=2/harsh",
+    ]
+    assert [c.key() for c in subset_leaders(scores, 5)][3:] == [
+        "C|states=6|topology=symmetric|drop=2/harsh", "D|states=2|topology=ergodic|drop=2/harsh"]
+    assert subset_leaders([scores[3]]) == []
+    codec = GenomeCodec(GenomeSpace(groups=("A", "B", "C", "D"), states=(2, 3), auto_states=False,
+                                   topologies=("ergodic", "symmetric")))
+    around = sweep_around(leaders[:2], codec)
+    assert len(around) == 2 * 2 * 2 and {c.covariance for c in around[4:]} == {"full"}
+    assert {(c.n_states, c.topology) for c in around[:4]} == {(k, t) for k in (2, 3) for t in ("ergodic", "symmetric")}
 
 
 def test_without_the_final_sweep_the_generations_best_is_the_answer(folder, reference, tmp_path, capsys):

@@ -9,9 +9,11 @@ pruning search (evoskill.search.fidelity) scores each generation's new candidate
 first and decides which to score fully from them and the cache alone.
 
 When the generations are over, a final sweep (``[search] final_sweep``) scores every state
-count and topology of the best candidate's groups and keeps the best of all. The engine
-proposes state counts only through its variation operators, so the generations alone leave
-neighbouring counts of the winning groups unscored (docs/runs.md, "The final sweep"). The
+count and topology of the best candidates of the :data:`SWEPT_SUBSETS` best group subsets and
+keeps the best of all. The engine proposes state counts only through its variation operators,
+so the generations alone leave neighbouring counts of the winning groups unscored, and a
+runner-up subset may beat the winner at a count the search never tried (docs/runs.md, "The
+final sweep"). The
 sweep is recorded in the checkpoint beside what it replaced, so a finished run reopened with
 higher limits drops it and continues exactly as a run started with those limits would.
 """
@@ -25,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from evoskill import __version__
-from evoskill.candidate import Candidate
+from evoskill.candidate import AUTO, Candidate
 from evoskill.data import Dataset
 from evoskill.fitness import Score
 from evoskill.search.algorithms import ALGORITHMS
@@ -40,9 +42,26 @@ from evoskill.search.signals import StopSignals
 from evoskill.search.store import RunFolder, dataset_fingerprint, sha256_file
 
 
-def sweep_around(top: Candidate, codec: GenomeCodec) -> list[Candidate]:
-    """The final sweep's candidates: ``top`` with each state value and topology of the genome space."""
-    return [replace(top, n_states=k, topology=t) for k in codec.options["n_states"] for t in codec.options["topology"]]
+#: The final sweep covers the best candidates of this many group subsets (docs/scorer.md).
+SWEPT_SUBSETS = 3
+
+
+def sweep_around(tops: list[Candidate], codec: GenomeCodec) -> list[Candidate]:
+    """The final sweep's candidates: each of ``tops`` with each state value and topology of the genome space."""
+    return [replace(top, n_states=k, topology=t)
+            for top in tops for k in codec.options["n_states"] for t in codec.options["topology"]]
+
+
+def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
+    """The best candidate of each of the ``n`` best group subsets among the successful ``scores``.
+
+    A subset is a candidate's groups and every gene but the state count and the topology, which
+    the sweep varies. Subsets rank by their best fitness, ties to the smaller key, as the best.
+    """
+    leaders: dict[str, Score] = {}
+    for score in sorted((s for s in scores if s.ok), key=lambda s: (-s.fitness, s.candidate.key())):
+        leaders.setdefault(replace(score.candidate, n_states=AUTO, topology="ergodic").key(), score)
+    return [score.candidate for score in list(leaders.values())[:n]]
 
 
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
@@ -189,7 +208,7 @@ class Search:
         self.console.generation_finished(row, options.generations)
 
     def _sweep(self, evaluator: Evaluator, signals: StopSignals) -> None:
-        """Score every state count x topology of the best candidate's groups; keep the best of all.
+        """Score every state count x topology of the best subsets' leaders; keep the best of all.
 
         Its evaluations are full (a pruning search's cheap pass decides nothing here) and enter
         evaluations.csv under the generation after the last; the engine never sees them.
@@ -216,7 +235,8 @@ class Search:
         """The final sweep's candidates for the best so far (none if the run does not sweep)."""
         if not self.spec.search.final_sweep or self.state.best is None:
             return []
-        return sweep_around(self.cache[self.state.best["key"]][1].score.candidate, self.codec)
+        full = [evaluation.score for _, evaluation in self.cache.values() if evaluation.full]
+        return sweep_around(subset_leaders(full), self.codec)
 
     def _unscored(self, candidates: list[Candidate]) -> list[Candidate]:
         """Those of ``candidates`` without a full evaluation in the cache."""
