@@ -182,6 +182,13 @@ def test_a_fit_its_scores_and_decoding_compile_one_kernel_per_state_count():
     assert len(_compiled.specialised(3).shift_emissions.signatures) == 1
     assert len(_compiled._compile(0).lanes.signatures) == 1  # the left-right fit and the symmetric
     assert len(_compiled._compile(0).shift_emissions.signatures) == 1  # (13 positions) share it
+    # a chain of positions that no dense model has compiles no kernel of its own
+    before = len(_compiled._compile(11).shift_emissions.signatures) + len(_compiled._compile(11).lanes.signatures)
+    X = np.random.default_rng(1).normal(size=(120, 2))
+    model = GaussianHMM(11, topology="left-right", max_iter=2, random_state=0).fit(X, [70, 50])
+    model.score(X, [70, 50])
+    model.predict(X, [70, 50])
+    assert len(_compiled._compile(11).shift_emissions.signatures) + len(_compiled._compile(11).lanes.signatures) == before
 
 
 @pytest.mark.parametrize("topology", ["ergodic", "left-right"])

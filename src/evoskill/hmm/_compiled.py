@@ -418,12 +418,12 @@ UNROLLED_UP_TO = 12
 def specialised(H, chain=False):
     """The emission shift and the recursions (forward-backward, or the log-likelihood alone)
     for ``H`` hidden positions: compiled for this H up to ``UNROLLED_UP_TO``, beyond it, and
-    for ``chain`` transitions (the recursion callers pass it; the emission shift is called
-    without it), one pair of kernels that reads H from the arrays. A chain's
+    for ``chain`` transitions, one pair of kernels that reads H from the arrays. A chain's
     recursion visits two predecessors per position, so unrolling gains nothing there (per
     pass, generic / unrolled: 0.67-1.08 on chains of 6-23 positions, 1.1-1.8 on dense
     transitions of 3-12), and the symmetric chains of a search (3-23 positions) compiled a
-    kernel each."""
+    kernel each. A chain's emission shift takes the generic kernel too, so that a chain
+    length no dense model shares compiles nothing (the unrolled shift alone takes 1-2 s)."""
     return _compile(H if H <= UNROLLED_UP_TO and not chain else 0)
 
 

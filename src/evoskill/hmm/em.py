@@ -60,7 +60,7 @@ def shifted_emissions(params, grid, topology, kind, workspace):
     """
     log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
     log_b, shift = kernels.shift_emissions(log_hidden, grid.rows, grid.valid, grid.n_sequences,
-                                           workspace)
+                                           workspace, kernels.is_chain(params.transmat))
     return log_b, shift, responsibility
 
 

@@ -131,20 +131,21 @@ def _import_compiled():
     return _compiled
 
 
-def shift_emissions(log_hidden, rows, valid, n_sequences, workspace):
+def shift_emissions(log_hidden, rows, valid, n_sequences, workspace, chain=False):
     """Emissions shifted by their maximum over hidden positions, time-major, 0 on padding.
 
     ``log_hidden`` (K, n, H) holds the samples of a grid (see sequences.Grid) in the order
     of X, ``rows`` (n,) their grid rows (t * S + s) and ``valid`` (padded * S,) marks the
     rows holding samples.  Returns log_b (Tp, K, S, H), living in the workspace until the
-    next call, and the shifts (K, padded * S) on the grid, 0 on padding.
+    next call, and the shifts (K, padded * S) on the grid, 0 on padding.  ``chain``: the
+    transitions are a chain (:func:`is_chain`), whose recursions use the kernel for any H.
     """
     K, _, H = log_hidden.shape
     log_b = workspace.array("log_b", (valid.size // n_sequences, K, n_sequences, H))
     shift = np.zeros((K, valid.size))
     fast = compiled()
     if fast is not None:
-        fast.specialised(H).shift_emissions(np.ascontiguousarray(log_hidden),
+        fast.specialised(H, chain).shift_emissions(np.ascontiguousarray(log_hidden),
                                             np.ascontiguousarray(rows, dtype=np.intp),
                                             np.ascontiguousarray(valid), log_b, shift)
         return log_b, shift
