@@ -146,8 +146,8 @@ def shift_emissions(log_hidden, rows, valid, n_sequences, workspace, chain=False
     fast = compiled()
     if fast is not None:
         fast.specialised(H, chain).shift_emissions(np.ascontiguousarray(log_hidden),
-                                            np.ascontiguousarray(rows, dtype=np.intp),
-                                            np.ascontiguousarray(valid), log_b, shift)
+                                                   np.ascontiguousarray(rows, dtype=np.intp),
+                                                   np.ascontiguousarray(valid), log_b, shift)
         return log_b, shift
     shift[:, rows] = last_axis_max(log_hidden)
     shifted = np.zeros((K, valid.size, H))
