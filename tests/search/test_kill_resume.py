@@ -94,6 +94,44 @@ def test_killed_and_resumed_runs_end_as_the_uninterrupted_run(request, workers, 
     assert outcome(out) == uninterrupted
 
 
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # ended meanwhile
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from Linux /proc")
+def test_the_workers_of_a_killed_run_end_with_it(search, tmp_path):
+    out = tmp_path / "killed-workers"
+    # stderr: the resource tracker's note on the semaphores it cleans up after the kill
+    process = subprocess.Popen(command("run", str(search), "--out", str(out), "--workers", "2"),
+                               stderr=subprocess.DEVNULL)
+    assert wait_for_checkpoints(process, out, 2)  # a generation evaluated: the workers run
+    workers = [pid for pid in children(process.pid)
+               if "popen_loky" in Path(f"/proc/{pid}/cmdline").read_text(errors="replace")]
+    assert len(workers) == 2
+    process.kill()  # as the OOM killer would: no handler runs
+    process.wait(timeout=TIMEOUT_S)
+    deadline = time.monotonic() + TIMEOUT_S
+    while any(running(pid) for pid in workers):
+        assert time.monotonic() < deadline, "a worker outlived its run"
+        time.sleep(POLL_S)
+
+
 @pytest.mark.parametrize("workers, signum, to_group", [
     (1, signal.SIGTERM, False), (2, signal.SIGTERM, False), (2, signal.SIGINT, True),  # last: Ctrl-C
 ])

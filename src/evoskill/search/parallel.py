@@ -13,7 +13,9 @@ for results, at least every ``POLL_S``; an evaluation in the main process is cut
 from __future__ import annotations
 
 import math
+import os
 import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -31,6 +33,7 @@ Progress = Callable[[int, int, Score], None]  # (done, total, the score just mad
 CONNECT_TIMEOUT_S = 30  # waiting for a Dask scheduler
 HAND_OVER_TIMEOUT_S = 5  # an interrupted pool: waiting for queued tasks to reach a worker
 POLL_S = 0.1  # waiting for results: how often a stop request is looked at
+PARENT_POLL_S = 1.0  # a local worker: how often it looks whether the main process still runs
 
 
 def evaluate_guarded(candidate: Candidate, dataset: Dataset, settings: Settings) -> Score:
@@ -50,10 +53,21 @@ _installed: tuple[Dataset, dict[bool, Settings]] | None = None  # a local worker
 
 def _install(dataset: Dataset, settings: dict[bool, Settings]) -> None:
     """A local worker's initializer. Ctrl-C reaches the whole process group: the main process
-    decides what it means (it stops the workers), so a worker ignores it."""
+    decides what it means (it stops the workers), so a worker ignores it. A worker ends with
+    the main process, however that ends."""
     global _installed
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
     _installed = dataset, settings
+
+
+def _exit_with_parent(parent: int) -> None:
+    """End this worker once its parent is gone (a run killed with SIGKILL, or by the OOM
+    killer). A loky worker waits on its call queue for ever, and keeps its memory: each held
+    400 MB on the Robonaut data."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def _evaluate_installed(candidate: Candidate, cheap: bool) -> Score:
