@@ -52,11 +52,9 @@ ORACLE_RESTARTS = 3
 
 def ga_search(dataset, settings: Settings, population: int, generations: int, seed: int,
               sweep: bool = True):
-    """The best score of a GA run (as evoskill run would do it, without a run folder), the
-    number of distinct candidates evaluated and the finalists with their replicates' fitness
-    ((candidate, list) pairs; none without the sweep).  ``sweep``: then the final sweep of the best subsets'
-    state counts and the finalists' replicates, as ``[search] final_sweep`` (on by default)
-    does."""
+    """The best score of a GA run (as evoskill run would do it, without a run folder), and the
+    number of distinct candidates evaluated.  ``sweep``: then the final sweep of the best
+    candidate's groups, as ``[search] final_sweep`` (on by default) does."""
     codec = GenomeCodec(GenomeSpace(groups=tuple(dataset.group_names), states=STATES))
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
@@ -71,16 +69,15 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             if generation < generations - 1:
                 genomes = engine.ask(rng)
         if not any(s.ok for s in cache.values()):
-            return None, len(cache), []
+            return None, len(cache)
         if not sweep:
-            return _best(cache), len(cache), []
+            return _best(cache), len(cache)
         around = sweep_around(subset_leaders(cache.values()), codec)
         cache.update((s.candidate.key(), s)
                      for s in evaluator.map([c for c in around if c.key() not in cache]))
-        finals = finalists(cache.values())
-        fitness = replicate(finals, lambda candidates, index: evaluator.map(
+        fitness = replicate(finalists(cache.values()), lambda candidates, index: evaluator.map(
             candidates, seed=replicate_seed(settings.seed, index)))
-    return cache[replicated_best(fitness)], len(cache), [(s.candidate, fitness[s.candidate.key()]) for s in finals]
+    return cache[replicated_best(fitness)], len(cache)
 
 
 def _best(cache):
@@ -103,30 +100,12 @@ def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float:
     return float(normalized_mutual_info_score(np.concatenate(features.labels), states))
 
 
-def judged(candidate, dataset, truth, settings) -> dict:
-    """What the truth says of a candidate: its groups, qualitative state count error and NMI."""
-    seg = segment(candidate, dataset, settings)
-    passing = transits(split(seg.states, seg.features.lengths), *state_moments(seg.model),
-                       min_dwell_samples(dataset, settings))
-    labels = np.concatenate([r.labels for r in dataset.recordings])
-    chosen = candidate.groups
-    return dict(
-        chosen_groups=list(chosen), topology=candidate.topology,
-        chosen_distractors=sorted(truth.distractors[g] for g in chosen if g in truth.distractors),
-        missing=[list(s) for s in truth.required() if not set(s) & set(chosen)],
-        exactly_informative=truth.exactly_informative(chosen),
-        fitted_states=seg.model.n_states, transits=len(passing),
-        state_error=seg.model.n_states - len(passing) - truth.n_states,
-        nmi=float(normalized_mutual_info_score(labels, seg.states)),
-    )
-
-
 def run_task(name: str, spec, task_seed: int, population: int, generations: int, seed: int,
              sweep: bool = True) -> dict:
     start = time.perf_counter()
     dataset, truth = make_task(spec, task_seed)
     settings = Settings(seed=seed)
-    best, evaluations, replicates = ga_search(dataset, settings, population, generations, seed, sweep)
+    best, evaluations = ga_search(dataset, settings, population, generations, seed, sweep)
     row = {
         "task": name, "shape": spec.shape, "true_states": truth.n_states, "groups": len(dataset.groups),
         "recordings": len(dataset.recordings), "samples": int(dataset.lengths.sum()),
@@ -138,11 +117,21 @@ def run_task(name: str, spec, task_seed: int, population: int, generations: int,
     if best is None:
         row.update(chosen=None, exactly_informative=False, state_error=None, nmi=None, fitness=None)
     else:
-        row.update(chosen=best.candidate.key(), **judged(best.candidate, dataset, truth, settings),
-                   fitness=best.fitness)
-    # every finalist judged too, so that other rules over the replicates can be compared offline
-    row["finalists"] = [{"key": candidate.key(), "replicates": values,
-                         **judged(candidate, dataset, truth, settings)} for candidate, values in replicates]
+        chosen = best.candidate.groups
+        seg = segment(best.candidate, dataset, settings)
+        states = seg.states
+        passing = transits(split(states, seg.features.lengths), *state_moments(seg.model),
+                           min_dwell_samples(dataset, settings))
+        labels = np.concatenate([r.labels for r in dataset.recordings])
+        row.update(
+            chosen=best.candidate.key(), chosen_groups=list(chosen), topology=best.candidate.topology,
+            chosen_distractors=sorted(truth.distractors[g] for g in chosen if g in truth.distractors),
+            missing=[list(s) for s in truth.required() if not set(s) & set(chosen)],
+            exactly_informative=truth.exactly_informative(chosen),
+            fitted_states=best.n_states, transits=len(passing),
+            state_error=best.n_states - len(passing) - truth.n_states,
+            nmi=float(normalized_mutual_info_score(labels, states)), fitness=best.fitness,
+        )
     row["seconds"] = round(time.perf_counter() - start, 1)
     return row
 
