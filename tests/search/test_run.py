@@ -345,8 +345,6 @@ def test_status_summarises_a_run(reference, capsys):
     assert "small (ga, seed 3)" in printed and "finished (generations)" in printed
     assert "generations  4/4" in printed and f"evaluations  {len(evaluations)} (0 failed)" in printed
     assert best["key"] in printed
-    values = [float(r["fitness"]) for r in read_csv(reference / "replicates.csv") if r["key"] == best["key"]]
-    assert f"replicates   {FINALISTS} finalists x {REPLICATES} run seeds; the best's mean {sum(values) / len(values):.4f}" in printed
 
 
 def test_status_of_an_interrupted_run_says_how_to_resume(interrupted, capsys):
@@ -364,7 +362,6 @@ def test_status_of_a_run_stopped_in_its_final_sweep_says_how_to_resume(reference
     assert main(["status", str(reference), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["state"] == "finished" and summary["sweep"]["evaluations"] >= 1
-    assert len(summary["sweep"]["replicates"]) == FINALISTS
 
 
 def test_export_builds_the_best_candidate_with_provenance(reference, tmp_path, monkeypatch, capsys):

@@ -235,7 +235,7 @@ def run_summary(folder) -> dict:
         "cache_hits": sum(row["cache_hits"] for row in log),
         "sweep": None if sweep is None else {
             "evaluations": sweep["evaluations"], "cache_hits": sweep["cache_hits"], "seconds": sweep["seconds"],
-            "best_before": sweep["best_before"], "replicates": sweep.get("replicates"),
+            "best_before": sweep["best_before"],
         },
         "best": None if best is None else score_document(best),
         "last_generation": {k: log[-1][k] for k in ("mean_fitness", "diversity")} if log else None,
@@ -266,11 +266,6 @@ def _status(args: argparse.Namespace) -> int:
         change = "kept the best" if before["key"] == summary["best"]["key"] else (
             f"replaced {before['fitness']:.4f} {before['key']}")
         print(f"  final sweep  {sweep['evaluations']} evaluations, cache hits {sweep['cache_hits']}; {change}")
-        replicates = sweep["replicates"]
-        if replicates and summary["best"]["key"] in replicates:
-            values = replicates[summary["best"]["key"]]
-            print(f"  replicates   {len(replicates)} finalists x {len(values)} run seeds; the best's mean "
-                  f"{sum(values) / len(values):.4f} (replicates.csv)")
     best = summary["best"]
     if best:
         print(f"  best         {best['fitness']:.4f}  {best['key']}  ({best['fitted_states']} fitted states)")
