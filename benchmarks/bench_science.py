@@ -3,8 +3,7 @@
 Per task: a GA over every group subset x 2..12 states or auto x the three topologies, scored by
 the default scorer, with the README demo's size (population 24, 15 generations; 12 x 8 before
 0.5.0, whose budget often never reached the right candidate), then the final sweep of the best
-groups' state counts and topologies as ``[search] final_sweep`` does (``--no-sweep``: without),
-and the finalists' replicates (the best mean over run seeds wins, as in a run);
+groups' state counts and topologies as ``[search] final_sweep`` does (``--no-sweep``: without);
 then, for the best candidate:
 
 - groups: whether the chosen groups are exactly informative (no distractor; every informative
@@ -37,13 +36,13 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.errors import EvoskillError
-from evoskill.fitness import Settings, min_dwell_samples, replicate_seed, segment, state_moments, transits
+from evoskill.fitness import Settings, min_dwell_samples, segment, state_moments, transits
 from evoskill.qs import split
 from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
-from evoskill.search.run import finalists, replicate, replicated_best, subset_leaders, sweep_around
+from evoskill.search.run import subset_leaders, sweep_around
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -68,16 +67,11 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             engine.tell(genomes, [cache[c.key()] for c in candidates])
             if generation < generations - 1:
                 genomes = engine.ask(rng)
-        if not any(s.ok for s in cache.values()):
-            return None, len(cache)
-        if not sweep:
-            return _best(cache), len(cache)
-        around = sweep_around(subset_leaders(cache.values()), codec)
-        cache.update((s.candidate.key(), s)
-                     for s in evaluator.map([c for c in around if c.key() not in cache]))
-        fitness = replicate(finalists(cache.values()), lambda candidates, index: evaluator.map(
-            candidates, seed=replicate_seed(settings.seed, index)))
-    return cache[replicated_best(fitness)], len(cache)
+        if sweep and any(s.ok for s in cache.values()):
+            around = sweep_around(subset_leaders(cache.values()), codec)
+            cache.update((s.candidate.key(), s)
+                         for s in evaluator.map([c for c in around if c.key() not in cache]))
+    return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
 
 
 def _best(cache):

@@ -101,12 +101,6 @@ def clustering_seed(run_seed: int, candidate: Candidate) -> int:
     return _seed(f"{run_seed}|rca|{groups}|{candidate.drop_threshold:g}/{candidate.drop_mode}")
 
 
-def replicate_seed(run_seed: int, replicate: int) -> int:
-    """The run seed of replicate ``replicate`` (0: the run seed itself) of a run's finalists
-    (evoskill.search.run): every random step of an evaluation derives its seed from it."""
-    return run_seed if replicate == 0 else _seed(f"{run_seed}|replicate|{replicate}")
-
-
 def _seed(text: str) -> int:
     return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=4).digest(), "little")
 

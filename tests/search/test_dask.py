@@ -2,7 +2,7 @@
 
 import pytest
 from distributed import Client, LocalCluster, get_task_stream
-from search_helpers import outcome, read_csv, write_search
+from search_helpers import outcome, write_search
 
 from evoskill.cli import main
 from evoskill.errors import SearchFileError
@@ -20,10 +20,8 @@ def test_a_search_on_a_dask_cluster_matches_the_local_run(tmp_path):
         with Client(cluster) as observer, get_task_stream(client=observer) as tasks:
             assert main([*command, "--quiet"]) == 0
         _, evaluations, *_ = outcome(out)
-        replicates = [r for r in read_csv(out / "replicates.csv") if r["replicate"] != "0"]
         evaluated = [t for t in tasks.data if t["key"].startswith("evaluate_guarded-")]
-        # every evaluation ran on the cluster, the finalists' replicates too
-        assert len(evaluated) == len(evaluations) + len(replicates) and evaluations and replicates
+        assert len(evaluated) == len(evaluations) > 0  # every evaluation ran on the cluster
     assert outcome(out) == outcome(local)
 
 

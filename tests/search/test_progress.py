@@ -69,12 +69,9 @@ def test_the_final_sweep_plans_its_candidates_and_reports_its_line():
     state = SimpleNamespace(log=[{"evaluations": 10, "cache_hits": 0}], best={"fitness": 0.4, "key": "A|states=3"})
     console.sweep_started(state, 7)
     assert (console.progress.done, console.progress.planned) == (10, 17)
-    state.sweep = {"evaluations": 7, "cache_hits": 2, "seconds": 1.5,
-                   "replicates": {"A|states=4": [0.5, 0.4], "A|states=3": [0.55, 0.2]}}
-    state.best = {"fitness": 0.5, "key": "A|states=4"}
+    state.sweep, state.best = {"evaluations": 7, "cache_hits": 2, "seconds": 1.5}, {"fitness": 0.5, "key": "A|states=4"}
     console.sweep_finished(state)
-    assert ("sweep    evaluations   7 (cache hits   2), 2 finalists x 2 seeds  best 0.5000 (mean 0.4500)"
-            "  1.5 s  A|states=4") in out.getvalue()
+    assert "sweep    evaluations   7 (cache hits   2)  best 0.5000  1.5 s  A|states=4" in out.getvalue()
     console.close()
 
 

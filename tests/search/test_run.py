@@ -14,8 +14,7 @@ from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search import parallel
 from evoskill.search.genome import GenomeCodec, GenomeSpace
-from evoskill.search.run import (FINALISTS, REPLICATES, SWEPT_SUBSETS, Search, finalists, replicate,
-                                 replicated_best, subset_leaders, sweep_around)
+from evoskill.search.run import SWEPT_SUBSETS, Search, subset_leaders, sweep_around
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
@@ -81,24 +80,8 @@ def test_a_run_writes_the_documented_folder(folder, reference):
               for groups in subsets for k in (3, 4) for t in ("ergodic", "left-right")}
     swept = {e["key"] for e in everything if e["generation"] == "4"}
     assert swept == around - {e["key"] for e in evaluations} and swept
-    # the finalists: the FINALISTS best evaluations, each scored under REPLICATES run seeds (the
-    # run's own first); the best mean is the run's best, its fitness the row of evaluations.csv
-    ranked = sorted((e for e in everything if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
-    replicates = read_csv(reference / "replicates.csv")
-    finalists = [e["key"] for e in ranked[:FINALISTS]]
-    assert [r["key"] for r in replicates] == [k for k in finalists for _ in range(REPLICATES)]
-    assert [int(r["replicate"]) for r in replicates] == list(range(REPLICATES)) * FINALISTS
-    seeds = {int(r["replicate"]): int(r["seed"]) for r in replicates}
-    assert seeds[0] == 3 and len(set(seeds.values())) == REPLICATES
-    fitness = {e["key"]: float(e["fitness"]) for e in everything}
-    means = {}
-    for key in finalists:
-        rows = [r for r in replicates if r["key"] == key]
-        assert float(rows[0]["fitness"]) == fitness[key]
-        means[key] = sum(float(r["fitness"]) for r in rows) / REPLICATES
-        assert all(float(r["mean_fitness"]) == pytest.approx(means[key], rel=1e-12) for r in rows)
-    assert best["key"] == min(means, key=lambda key: (-means[key], key))
-    assert best["fitness"] == fitness[best["key"]]
+    assert best["fitness"] == max(float(e["fitness"]) for e in everything)
+    assert best["key"] in around
     assert (reference / "checkpoint.prev.json").exists() and (reference / "best" / "automaton.json").exists()
     assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
 
@@ -128,30 +111,6 @@ def test_the_sweep_takes_the_best_candidate_of_each_of_the_best_group_subsets():
     around = sweep_around(leaders[:2], codec)
     assert len(around) == 2 * 2 * 2 and {c.covariance for c in around[4:]} == {"full"}
     assert {(c.n_states, c.topology) for c in around[:4]} == {(k, t) for k in (2, 3) for t in ("ergodic", "symmetric")}
-
-
-def test_the_finalists_best_mean_over_their_replicates_wins():
-    def score(k, fitness, failure=None):
-        return Score(Candidate(("A",), k), fitness, {}, k, 5, 0.0, failure)
-
-    scores = [score(2, 0.90), score(3, 0.89), score(4, 0.70), score(5, 0.95, failure="degenerate: one state"),
-              score(6, 0.85), score(7, 0.80), score(8, 0.75), score(3, 0.89)]
-    finals = finalists(scores, 3)  # the failed one never, each key once
-    assert [s.candidate.n_states for s in finals] == [2, 3, 6]
-    # state count 2 scored high once by luck; under the other seeds it falls, and 3 holds up
-    luck = {2: [0.70, 0.72, 0.71], 3: [0.88, 0.90, 0.89], 6: [0.84, 0.0, 0.86]}  # 0: a failed replicate
-    asked = []
-
-    def evaluate_with_seed(candidates, index):
-        asked.append((index, [c.n_states for c in candidates]))
-        return [score(c.n_states, luck[c.n_states][index - 1]) for c in candidates]
-
-    fitness = replicate(finals, evaluate_with_seed)
-    assert asked == [(i, [2, 3, 6]) for i in range(1, REPLICATES)]
-    assert fitness[finals[0].candidate.key()] == [0.90, 0.70, 0.72, 0.71]
-    assert replicated_best(fitness) == finals[1].candidate.key()
-    tie = {"b": [0.5, 0.7], "a": [0.7, 0.5]}
-    assert replicated_best(tie) == "a"
 
 
 def test_without_the_final_sweep_the_generations_best_is_the_answer(folder, reference, tmp_path, capsys):

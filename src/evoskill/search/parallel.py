@@ -70,14 +70,9 @@ def _exit_with_parent(parent: int) -> None:
     os._exit(1)
 
 
-def _evaluate_installed(candidate: Candidate, cheap: bool, seed: int | None) -> Score:
+def _evaluate_installed(candidate: Candidate, cheap: bool) -> Score:
     dataset, settings = _installed
-    return evaluate_guarded(candidate, dataset, _with_seed(settings[cheap], seed))
-
-
-def _with_seed(settings: Settings, seed: int | None) -> Settings:
-    """``settings``, or with another run seed (a replicate evaluation, evoskill.search.run)."""
-    return settings if seed is None else replace(settings, seed=seed)
+    return evaluate_guarded(candidate, dataset, settings[cheap])
 
 
 class Evaluator:
@@ -118,18 +113,17 @@ class Evaluator:
             self._pool = None
 
     def map(self, candidates: Sequence[Candidate], progress: Progress | None = None,
-            cheap: bool = False, seed: int | None = None) -> list[Score]:
-        """Scores of ``candidates`` in their order (``cheap``: with the cheap settings; ``seed``:
-        with this run seed instead of the settings' own); ``progress(done, total, score)`` after
-        each one."""
+            cheap: bool = False) -> list[Score]:
+        """Scores of ``candidates`` in their order (``cheap``: with the cheap settings);
+        ``progress(done, total, score)`` after each one."""
         if not candidates:
             return []
         if self.backend == "dask":
-            return self._map_dask(candidates, progress, cheap, seed)
+            return self._map_dask(candidates, progress, cheap)
         if self._pool is None:
-            results = self._map_here(candidates, cheap, seed)
+            results = self._map_here(candidates, cheap)
         else:
-            results = self._map_local(candidates, cheap, seed)
+            results = self._map_local(candidates, cheap)
         scores = []
         for score in results:
             scores.append(score)
@@ -137,14 +131,13 @@ class Evaluator:
                 progress(len(scores), len(candidates), score)
         return scores
 
-    def _map_here(self, candidates: Sequence[Candidate], cheap: bool, seed: int | None):
-        settings = _with_seed(self.settings[cheap], seed)
+    def _map_here(self, candidates: Sequence[Candidate], cheap: bool):
         for candidate in candidates:
             with self.stop.interruptible():
-                score = evaluate_guarded(candidate, self.dataset, settings)
+                score = evaluate_guarded(candidate, self.dataset, self.settings[cheap])
             yield score
 
-    def _map_local(self, candidates: Sequence[Candidate], cheap: bool, seed: int | None):
+    def _map_local(self, candidates: Sequence[Candidate], cheap: bool):
         """Scores in the candidates' order, with at most one task per worker (plus one) queued.
 
         Interrupting a run shuts the pool down with its workers killed. Loky's manager thread
@@ -158,7 +151,7 @@ class Evaluator:
 
         def submit_next() -> None:
             for index, candidate in queued:
-                running[self._pool.submit(_evaluate_installed, candidate, cheap, seed)] = index
+                running[self._pool.submit(_evaluate_installed, candidate, cheap)] = index
                 return
 
         for _ in range(self.workers + 1):
@@ -194,13 +187,11 @@ class Evaluator:
             raise EvoskillError(f"cannot reach the Dask scheduler at {self.scheduler}: {error}") from error
         self._dataset_future = self._client.scatter(self.dataset, broadcast=True)
 
-    def _map_dask(self, candidates: Sequence[Candidate], progress: Progress | None, cheap: bool,
-                  seed: int | None) -> list[Score]:
+    def _map_dask(self, candidates: Sequence[Candidate], progress: Progress | None, cheap: bool) -> list[Score]:
         from distributed import wait as wait_dask
 
         futures = self._client.map(
-            evaluate_guarded, candidates, dataset=self._dataset_future,
-            settings=_with_seed(self.settings[cheap], seed), pure=False
+            evaluate_guarded, candidates, dataset=self._dataset_future, settings=self.settings[cheap], pure=False
         )
         pending, done = set(futures), 0
         while pending:

@@ -17,7 +17,6 @@ import threading
 import time
 from typing import TextIO
 
-import numpy as np
 from tqdm import tqdm
 
 LINE_INTERVAL_S = 10.0  # off a terminal: one progress line this often
@@ -169,8 +168,7 @@ class Console:
         self.progress.plan(self._done_before, planned, best, time_left)
 
     def sweep_started(self, state, new: int) -> None:
-        """The final sweep of a run whose generations are over, and its finalists' replicates,
-        make ``new`` evaluations at most."""
+        """The final sweep of a run whose generations are over evaluates ``new`` candidates."""
         if self.quiet:
             return
         self._done_before = sum(row["evaluations"] for row in state.log)
@@ -190,13 +188,9 @@ class Console:
 
     def sweep_finished(self, state) -> None:
         sweep = state.sweep
-        replicates = sweep.get("replicates") or {}
-        mean = np.mean(replicates[state.best["key"]]) if state.best["key"] in replicates else state.best["fitness"]
-        runs = len(next(iter(replicates.values()), []))
         self.message(
-            f"sweep    evaluations {sweep['evaluations']:>3} (cache hits {sweep['cache_hits']:>3}),"
-            f" {len(replicates)} finalists x {runs} seeds  best {state.best['fitness']:.4f}"
-            f" (mean {mean:.4f})  {sweep['seconds']:.1f} s  {state.best['key']}"
+            f"sweep    evaluations {sweep['evaluations']:>3} (cache hits {sweep['cache_hits']:>3})"
+            f"  best {state.best['fitness']:.4f}  {sweep['seconds']:.1f} s  {state.best['key']}"
         )
 
     def close(self) -> None:

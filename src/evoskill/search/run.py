@@ -16,11 +16,6 @@ runner-up subset may beat the winner at a count the search never tried (docs/run
 final sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
 run reopened with higher limits drops it and continues exactly as a run started with those
 limits would.
-
-Then the :data:`FINALISTS` best candidates of the run are scored again with other run seeds,
-:data:`REPLICATES` evaluations each in all, and the best mean fitness is the run's best: one
-evaluation's fitness carries the luck of its fits, and the best single score is more often a
-lucky fit than the best candidate (docs/runs.md, "Replicates").
 """
 
 from __future__ import annotations
@@ -34,7 +29,7 @@ import numpy as np
 from evoskill import __version__
 from evoskill.candidate import AUTO, Candidate
 from evoskill.data import Dataset
-from evoskill.fitness import Score, replicate_seed
+from evoskill.fitness import Score
 from evoskill.search.algorithms import ALGORITHMS
 from evoskill.search.config import SearchOptions, SearchSpec
 from evoskill.search.engine import Engine
@@ -69,36 +64,6 @@ def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
     return [score.candidate for score in list(leaders.values())[:n]]
 
 
-#: After the sweep, the best this many candidates are scored again with other run seeds ...
-FINALISTS = 5
-#: ... so that each has this many evaluations, the run's own included; the best mean wins.
-REPLICATES = 4
-
-
-def finalists(scores, n: int = FINALISTS) -> list[Score]:
-    """The ``n`` best of the successful ``scores``, one per key, ties to the smaller key."""
-    unique = {score.candidate.key(): score for score in scores if score.ok}
-    return sorted(unique.values(), key=lambda s: (-s.fitness, s.candidate.key()))[:n]
-
-
-def replicate(finals: list[Score], evaluate_with_seed) -> dict[str, list[float]]:
-    """Each finalist's fitness under the run seed, then under each replicate seed in turn.
-
-    ``evaluate_with_seed(candidates, replicate)`` scores the candidates with the run seed of
-    that replicate (:func:`evoskill.fitness.replicate_seed`); a failed evaluation counts 0.
-    """
-    fitness = {score.candidate.key(): [float(score.fitness)] for score in finals}
-    for index in range(1, REPLICATES):
-        for score in evaluate_with_seed([s.candidate for s in finals], index):
-            fitness[score.candidate.key()].append(float(score.fitness))
-    return fitness
-
-
-def replicated_best(fitness: dict[str, list[float]]) -> str:
-    """The key with the highest mean fitness over its replicates, ties to the smaller key."""
-    return min(fitness, key=lambda key: (-float(np.mean(fitness[key])), key))
-
-
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
     """The spec's engine, from the registry (evoskill.search.algorithms)."""
     return ALGORITHMS[spec.search.algorithm].make(codec, spec.search.population, spec.objectives())
@@ -119,8 +84,7 @@ class RunState:
     elapsed: float  # seconds spent in generations, over every session
     evaluations: dict  # extent of evaluations.csv: {"bytes", "sha256"}
     finished: str | None = None  # why the run stopped: generations | stagnation | time limit
-    # after the final sweep: {"evaluations", "cache_hits", "seconds", "best_before",
-    # "evaluations_before", "replicates": {key: [fitness under each replicate seed]}}
+    # after the final sweep: {"evaluations", "cache_hits", "seconds", "best_before", "evaluations_before"}
     sweep: dict | None = None
 
     def sweep_due(self, options: SearchOptions) -> bool:
@@ -244,41 +208,26 @@ class Search:
         self.console.generation_finished(row, options.generations)
 
     def _sweep(self, evaluator: Evaluator, signals: StopSignals) -> None:
-        """Score every state count x topology of the best subsets' leaders, then the finalists'
-        replicates; the best mean over the replicates is the run's best.
+        """Score every state count x topology of the best subsets' leaders; keep the best of all.
 
-        The sweep's evaluations are full (a pruning search's cheap pass decides nothing here)
-        and enter evaluations.csv under the generation after the last; the replicates are
-        kept in the checkpoint and replicates.csv. The engine sees neither.
+        Its evaluations are full (a pruning search's cheap pass decides nothing here) and enter
+        evaluations.csv under the generation after the last; the engine never sees them.
         """
         signals.check()
         state = self.state
         start = time.perf_counter()
         around = self._sweep_around()
         new = self._unscored(around)
-        self.console.sweep_started(state, len(new) + (REPLICATES - 1) * FINALISTS)
+        self.console.sweep_started(state, len(new))
         fresh = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
         for evaluation in fresh:
             self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
         before = {"best_before": state.best, "evaluations_before": state.evaluations}
-        finals = finalists(evaluation.score for _, evaluation in self.cache.values() if evaluation.full)
-        done = len(new)
-
-        def evaluate_with_seed(candidates, index):
-            nonlocal done
-            offset = done
-            done += len(candidates)
-            return evaluator.map(candidates, lambda n, total, score: self.console.evaluated(offset + n, total),
-                                 seed=replicate_seed(self.spec.seed, index))
-
-        fitness = replicate(finals, evaluate_with_seed)
-        best = replicated_best(fitness)
-        state.best = {"key": best, "fitness": self.cache[best][1].score.fitness}
+        self._update_best([e.score for e in fresh])
         state.sweep = {
             "evaluations": len(new), "cache_hits": len(around) - len(new),
-            "seconds": round(time.perf_counter() - start, 3), **before, "replicates": fitness,
+            "seconds": round(time.perf_counter() - start, 3), **before,
         }
-        self.folder.write_replicates(fitness, [replicate_seed(self.spec.seed, i) for i in range(REPLICATES)])
         self._save(signals, state.generation, fresh)
         self.console.sweep_finished(state)
 

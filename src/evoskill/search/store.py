@@ -10,7 +10,6 @@ Layout (docs/runs.md documents it for users and the report):
     evaluations.csv        every evaluation, appended once per generation
     generations.csv        one row per finished generation
     pareto.csv             nsga2 only: the non-dominated evaluations so far
-    replicates.csv         after the final sweep: the finalists' fitness under each replicate seed
     best/automaton.json    written by export (and at the end of a run)
     best/automaton.dot
     run.lock               held (flock) while a process runs the search
@@ -45,7 +44,6 @@ RUN_FORMAT = "evoskill-run"
 RUN_VERSION = 1
 RUN_KEYS = {"name": str, "dataset": str, "groups": list, "overrides": dict, "search_sha256": str}
 METRICS = tuple(DEFAULT_WEIGHTS)
-REPLICATE_COLUMNS = ("key", "replicate", "seed", "fitness", "mean_fitness")
 FIDELITY_COLUMNS = ("fidelity", "cheap_fitness")  # full | pruned; the cheap evaluation's fitness, if any
 EVALUATION_COLUMNS = ("generation", *CANDIDATE_COLUMNS, *METRICS, *RESULT_COLUMNS, *FIDELITY_COLUMNS)
 GENERATION_COLUMNS = (
@@ -79,7 +77,6 @@ class RunFolder:
         self.evaluations_file = self.path / "evaluations.csv"
         self.generations_file = self.path / "generations.csv"
         self.pareto_file = self.path / "pareto.csv"
-        self.replicates_file = self.path / "replicates.csv"
         self.best_dir = self.path / "best"
         self.checkpoints = Checkpoints(self.path / "checkpoint.json", self.path / "checkpoint.prev.json")
 
@@ -281,13 +278,6 @@ class RunFolder:
 
     def write_generations(self, log: list[dict]) -> None:
         write_atomic(self.generations_file, _csv_text([GENERATION_COLUMNS, *([row[c] for c in GENERATION_COLUMNS] for row in log)]))
-
-    def write_replicates(self, fitness: dict[str, list[float]], seeds: list[int]) -> None:
-        """replicates.csv: one row per finalist and replicate (``fitness[key][i]`` under run
-        seed ``seeds[i]``), the finalists in the order given, then their mean."""
-        rows = [[key, i, seed, repr(float(value)), repr(float(np.mean(values)))]
-                for key, values in fitness.items() for i, (seed, value) in enumerate(zip(seeds, values))]
-        write_atomic(self.replicates_file, _csv_text([REPLICATE_COLUMNS, *rows]))
 
     def write_pareto(self, front: list[tuple[int, Evaluation]]) -> None:
         rows = ([row[c] for c in EVALUATION_COLUMNS] for row in _cells(front))
