@@ -56,7 +56,7 @@ class Settings:
     hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3, "rtol": 1e-6})
     level: float = 0.5  # QS indeterminacy: posterior below level ...
     margin: float = 0.1  # ... or within margin of the runner-up
-    min_dwell_s: float = 0.5  # runs shorter than this (seconds) are sporadic
+    min_dwell_s: float = 0.5  # a run shorter than this (seconds) that returns is sporadic
     max_states: int = 12  # "auto" takes RCA's count, clipped to [2, max_states]
     folds: int = 2  # held-out blocks: every recording cut into this many (heldout) ...
     scored_folds: int = 1  # ... of which this many are held out in turn (1: one half-split)

@@ -56,8 +56,16 @@ def test_a_rare_stray_pair_costs_in_proportion_to_how_rare_it_is():
 
 def test_short_final_run_is_not_sporadic():
     assert qs.transition_sparsity([[0, 0, 0, 1]], 2, min_dwell=3) == 1.0
-    # The same short run followed by another: 1 sporadic of 2 transitions; D = D_min = 2.
-    assert qs.transition_sparsity([[0, 0, 0, 1, 2, 2, 2]], 3, min_dwell=3) == pytest.approx(0.5)
+    # The same short run followed by a return: 1 sporadic of 2 transitions; D = D_min = 2.
+    assert qs.transition_sparsity([[0, 0, 0, 1, 0, 0, 0]], 2, min_dwell=3) == pytest.approx(0.5)
+
+
+def test_a_short_run_on_the_way_to_another_state_is_a_passage_not_sporadic():
+    # 0(3) 1(1) 2(3): the trail from 0 to 2 crosses 1 for one sample, as a return of a cycle
+    # from its last state to its first crosses the states between them. No back-and-forth.
+    assert qs.transition_sparsity([[0, 0, 0, 1, 2, 2, 2, 2]], 3, min_dwell=3) == 1.0
+    # 0(3) 1(1) 0(3) 2(3): the short run returns to 0, and costs 1 of 3 transitions.
+    assert qs.transition_sparsity([[0, 0, 0, 1, 0, 0, 0, 2, 2, 2]], 3, min_dwell=3) == pytest.approx(2 / 3)
 
 
 def test_sparsity_pools_transitions_and_pairs_over_sequences():

@@ -44,7 +44,7 @@ class Automaton:
     state_names: tuple[str, ...]
     level: float  # QS indeterminacy thresholds of evoskill.qs.harden_posteriors
     margin: float
-    min_dwell: int  # samples; shorter runs are sporadic (the scorer's rule)
+    min_dwell: int  # samples; visits read shorter runs as part of their neighbours (the scorer's rule)
     typical_visits: tuple[int, ...]  # the medoid visit sequence of the training recordings
     classification: dict  # threshold (nats per sample), quantile, margin
     dataset: str

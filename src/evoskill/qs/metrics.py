@@ -35,18 +35,24 @@ def edit_distance(a, b) -> int:
 def transition_sparsity(sequences, n_states, min_dwell) -> float:
     """Few transitions that matter and no sporadic back-and-forth: ``(1 - f_sporadic) * c``.
 
-    ``f_sporadic`` = (transitions entering a run shorter than ``min_dwell`` samples, not
-    counting the final run of each sequence, which the recording may cut short) / (all
-    transitions).  ``c`` is chain-likeness, by frequency: of the transitions between ``S``
-    distinct visited states over all sequences, ``p`` is the share carried by the ``D_free =
-    2 (S - 1)`` most frequent ordered pairs ``i -> j`` (``i != j``; a chain walked both ways, as
-    a reach and its mirrored withdraw do; a cycle needs only ``S``), and ``c = max(p - p0, 0) /
-    (1 - p0)`` with ``p0 = D_free / D_max``, the share they would carry if all ``D_max = S (S -
-    1)`` pairs were equally frequent.  ``c = 1`` when at most ``D_free`` pairs occur.  A stray
-    pair costs in proportion to how often it occurs, so ``c`` settles as recordings grow,
-    where a count of distinct pairs falls with every rare pair that more data brings (with
-    three states it fell to 0 once all six pairs had occurred once).  Counted on the
-    unfiltered sequences.  No transitions at all gives 1.
+    ``f_sporadic`` = (transitions entering a run shorter than ``min_dwell`` samples that
+    returns to the state before it, ``a -> b -> a``, not counting the final run of each
+    sequence, which the recording may cut short) / (all transitions).  A short run between two
+    different states is a passage, not back-and-forth: the trail from one posture to a distant
+    one crosses the states between them for a few samples (a cycle's return from its last
+    state to its first), and charging it made the true count of cycle and mirrored tasks lose
+    to a coarser model (docs/scorer.md, 0.13.0).
+
+    ``c`` is chain-likeness, by frequency: of the transitions between ``S`` distinct visited
+    states over all sequences, ``p`` is the share carried by the ``D_free = 2 (S - 1)`` most
+    frequent ordered pairs ``i -> j`` (``i != j``; a chain walked both ways, as a reach and its
+    mirrored withdraw do; a cycle needs only ``S``), and ``c = max(p - p0, 0) / (1 - p0)`` with
+    ``p0 = D_free / D_max``, the share they would carry if all ``D_max = S (S - 1)`` pairs were
+    equally frequent.  ``c = 1`` when at most ``D_free`` pairs occur.  A stray pair costs in
+    proportion to how often it occurs, so ``c`` settles as recordings grow, where a count of
+    distinct pairs falls with every rare pair that more data brings (with three states it fell
+    to 0 once all six pairs had occurred once).  Counted on the unfiltered sequences.  No
+    transitions at all gives 1.
     """
     sequences = check_sequences(sequences, n_states)
     min_dwell = check_min_dwell(min_dwell)
@@ -55,7 +61,11 @@ def transition_sparsity(sequences, n_states, min_dwell) -> float:
     if not entered.any():
         return 1.0
     final = np.append(sequence[1:] != sequence[:-1], True)
-    sporadic = np.count_nonzero(entered & ~final & (dwell < min_dwell)) / np.count_nonzero(entered)
+    # a -> b -> a; a run entered and not final has both its neighbours in its sequence
+    returns = np.zeros(values.size, dtype=bool)
+    returns[1:-1] = values[:-2] == values[2:]
+    back_and_forth = entered & ~final & returns & (dwell < min_dwell)
+    sporadic = np.count_nonzero(back_and_forth) / np.count_nonzero(entered)
     pair_codes = values[:-1][entered[1:]] * (values.max() + 1) + values[1:][entered[1:]]
     counts = np.unique(pair_codes, return_counts=True)[1]
     S = np.unique(values).size
