@@ -104,7 +104,9 @@ def test_restarts_keep_the_best_run_of_the_batch(chain_data):
 def test_restarts_equal_separate_fits_with_the_same_seeds(chain_data):
     """Batching restarts changes nothing: each equals a one-restart fit from its seeds."""
     _, X, lengths, _ = chain_data
-    batch = GaussianHMM(3, n_restarts=2, max_iter=6, tol=None, random_state=5)
+    # No screening: a restart screened out after 5 iterations would stop short of its
+    # separate fit's 6, and may still be kept when both reach the same optimum.
+    batch = GaussianHMM(3, n_restarts=2, max_iter=6, tol=None, screen_iter=None, random_state=5)
     batch.fit(X, lengths)
     fits = []
     for means in _restart_seeds(batch, X, lengths):

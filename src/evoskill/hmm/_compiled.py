@@ -517,6 +517,117 @@ def _compile(fixed):
     return Specialised(shift_emissions, lanes)
 
 
+# ------------------------------------------------------------------ diagonal emissions
+# Single-Gaussian diagonal (and spherical) states, straight from the samples (in the order of
+# X, sequence after sequence; the recursions' arrays are time-major, see
+# evoskill.hmm.kernels). Both kernels copy BLOCK samples of a sequence feature-major into
+# scratch, so that their innermost loops run over contiguous samples and vectorise; their sums
+# may be reassociated, so results differ from the numpy path's matrix products by round-off.
+# Per pass over 45 x 600 samples x 25 features, 6 states, against the numpy path's products
+# (one thread): emissions 1.4 ms for 3.7 ms, moments 1.4 ms for 3.0 ms (measured).
+BLOCK = 64
+
+
+@_jit
+def _blocks(lengths):
+    """(sequence, its first sample's row in X, first step, steps) of every block of at most
+    BLOCK steps of a sequence, sequence after sequence."""
+    count = 0
+    for n in lengths:
+        count += (n + BLOCK - 1) // BLOCK
+    table = np.empty((count, 4), dtype=np.intp)
+    i, first = 0, 0
+    for s in range(lengths.size):
+        for t0 in range(0, lengths[s], BLOCK):
+            table[i, 0], table[i, 1], table[i, 2] = s, first, t0
+            table[i, 3] = min(BLOCK, lengths[s] - t0)
+            i += 1
+        first += lengths[s]
+    return table
+
+
+@_jit
+def _feature_major(X, row, m, block):
+    """block[:, :m] = X[row:row + m].T"""
+    for b in range(m):
+        for d in range(X.shape[1]):
+            block[d, b] = X[row + b, d]
+
+
+@_jit(fastmath={"reassoc", "contract"})
+def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log_b, shift):
+    """Shifted time-major emissions (Tp, K, S, H) of X (n, D) into ``log_b``, their shifts
+    into ``shift`` (K, Tp * S), which must hold zeros.
+
+    A component's log-density is ``constant + sum_d x_d (quadratic_d x_d + linear_d)``
+    (coefficients (K, C, D) and (K, C)); hidden position j emits component emission_of[j].
+    """
+    D = X.shape[1]
+    Tp, K, S, H = log_b.shape
+    C = constant.shape[1]
+    block, density = np.empty((D, BLOCK)), np.empty((C, BLOCK))
+    for k in range(K):
+        for s, row, t0, m in _blocks(lengths):
+            _feature_major(X, row + t0, m, block)
+            for c in range(C):
+                out = density[c]
+                for b in range(m):
+                    out[b] = constant[k, c]
+                for d in range(D):
+                    q, l, x = quadratic[k, c, d], linear[k, c, d], block[d]
+                    for b in range(m):
+                        out[b] += x[b] * (q * x[b] + l)
+            for b in range(m):
+                t = t0 + b
+                peak = density[emission_of[0], b]
+                for j in range(1, H):
+                    peak = max(peak, density[emission_of[j], b])
+                shift[k, t * S + s] = peak
+                for j in range(H):
+                    log_b[t, k, s, j] = density[emission_of[j], b] - peak
+        for s in range(S):
+            for t in range(lengths[s], Tp):
+                for j in range(H):
+                    log_b[t, k, s, j] = 0.0
+
+
+@_jit(fastmath={"reassoc", "contract"})
+def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
+    """Per component (K, C): occupancy, first and second moments (K, C, D) of X (n, D)
+    weighted by the hidden posteriors ``gamma`` (Tp, K, S, H) of the positions emitting it."""
+    D = X.shape[1]
+    Tp, K, S, H = gamma.shape
+    C = occupancy.shape[1]
+    block, squares, weight = np.empty((D, BLOCK)), np.empty((D, BLOCK)), np.empty((C, BLOCK))
+    occupancy[:] = 0.0
+    first[:] = 0.0
+    second[:] = 0.0
+    for k in range(K):
+        for s, row, t0, m in _blocks(lengths):
+            _feature_major(X, row + t0, m, block)
+            for d in range(D):
+                for b in range(m):
+                    squares[d, b] = block[d, b] * block[d, b]
+            weight[:] = 0.0
+            for b in range(m):
+                for j in range(H):
+                    weight[emission_of[j], b] += gamma[t0 + b, k, s, j]
+            for c in range(C):
+                w = weight[c]
+                total = 0.0
+                for b in range(m):
+                    total += w[b]
+                occupancy[k, c] += total
+                for d in range(D):
+                    x, x2 = block[d], squares[d]
+                    linear, square = 0.0, 0.0
+                    for b in range(m):
+                        linear += w[b] * x[b]
+                        square += w[b] * x2[b]
+                    first[k, c, d] += linear
+                    second[k, c, d] += square
+
+
 @_jit
 def viterbi(log_b, startprob, transmat, lengths, log_prob, paths):
     """Viterbi (Rabiner eqs. 32-35) of every sequence of (Tp, S, H) log_b, one parameter set.

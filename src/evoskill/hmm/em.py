@@ -35,8 +35,19 @@ class Expectations:
     loglik: np.ndarray  # (K, S)
     start: np.ndarray  # (K, H) expected start counts
     xi_sum: np.ndarray  # (K, H, H) expected transition counts
-    component_posterior: np.ndarray  # (K, n, C), in the order of X
+    gamma: np.ndarray  # (Tp, K, S, H) hidden-position posteriors, time-major (see kernels)
+    responsibility: np.ndarray | None  # (K, n, N, M) components within mixture states
     best_state_log_density: np.ndarray  # (K, rows): best state's log density, 0 on padding
+
+    def component_posterior(self, grid, topology) -> np.ndarray:
+        """Posterior (K, n, C) of every emission component, in the order of X."""
+        posterior = grid.samples_of(self.gamma)
+        if topology.tied:
+            posterior = posterior @ np.eye(topology.n_emission)[topology.emission_of]
+        if self.responsibility is None:
+            return posterior
+        K, n, N, M = self.responsibility.shape
+        return (posterior[..., None] * self.responsibility).reshape(K, n, N * M)
 
 
 def hidden_log_density(params, grid, topology, kind, workspace):
@@ -58,6 +69,15 @@ def shifted_emissions(params, grid, topology, kind, workspace):
     Returns log_b (padded, K, S, H), the shifts (K, rows) on the grid with zeros on padding,
     and the responsibilities within mixture states.
     """
+    fast = emissions.compiled_diagonal(kind, params.weights.shape[-1])
+    if fast is not None:
+        K, H = params.startprob.shape
+        log_b = workspace.array("log_b", (grid.padded, K, grid.n_sequences, H))
+        shift = np.zeros((K, grid.valid.size))
+        fast.diagonal_emissions(grid.X, grid.lengths,
+                                *emissions.diagonal_coefficients(params.means, params.covars, kind),
+                                topology.emission_of, log_b, shift)
+        return log_b, shift, None
     log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
     log_b, shift = kernels.shift_emissions(log_hidden, grid.rows, grid.valid, grid.n_sequences,
                                            workspace, kernels.is_chain(params.transmat))
@@ -80,18 +100,12 @@ def expectations(params, grid, topology, kind, workspace=None) -> Expectations:
     log_b, shift, responsibility = shifted_emissions(params, grid, topology, kind, workspace)
     post = kernels.forward_backward(log_b, params.startprob, params.transmat, grid.lengths,
                                     workspace)
-    gamma = grid.samples_of(post.gamma)
-    if topology.tied:
-        gamma = gamma @ np.eye(topology.n_emission)[topology.emission_of]
-    if responsibility is not None:
-        K, n, N, M = responsibility.shape
-        gamma = (gamma[..., None] * responsibility).reshape(K, n, N * M)
     return Expectations(loglik=post.loglik + grid.sum_per_sequence(shift),
-                        start=post.gamma[0].sum(axis=1), xi_sum=post.xi_sum,
-                        component_posterior=gamma, best_state_log_density=shift)
+                        start=post.gamma[0].sum(axis=1), xi_sum=post.xi_sum, gamma=post.gamma,
+                        responsibility=responsibility, best_state_log_density=shift)
 
 
-def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
+def maximisation(params, stats, grid, topology, kind, min_covar, reseed_covars) -> Params:
     """M-step (Rabiner eqs. 40a-c, 52-54) with re-seeding of starved components.
 
     ``reseed_covars()`` gives the covariance parameter of re-seeded components; it is called
@@ -103,7 +117,7 @@ def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
     # whose expected count underflows below TINY, where dividing would not give a distribution.
     transmat = np.where(outgoing > kernels.TINY, stats.xi_sum / np.maximum(outgoing, kernels.TINY),
                         params.transmat)
-    occupancy, first, second = emissions.moments(grid, stats.component_posterior, kind)
+    occupancy, first, second = _moments(params, stats, grid, topology, kind)
     means, covars = emissions.maximise(occupancy, first, second, kind, min_covar)
     K, N, M = params.weights.shape
     per_state = occupancy.reshape(K, N, M)
@@ -114,6 +128,18 @@ def maximisation(params, stats, grid, kind, min_covar, reseed_covars) -> Params:
     _reseed(updated, occupancy < MIN_OCCUPANCY, grid, stats.best_state_log_density,
             reseed_covars)
     return updated
+
+
+def _moments(params, stats, grid, topology, kind):
+    """Occupancy, first and second moments per component (see emissions.moments)."""
+    fast = emissions.compiled_diagonal(kind, params.weights.shape[-1])
+    if fast is None:
+        return emissions.moments(grid, stats.component_posterior(grid, topology), kind)
+    K, C, D = params.means.shape
+    occupancy, first, second = np.empty((K, C)), np.empty((K, C, D)), np.empty((K, C, D))
+    fast.diagonal_moments(grid.X, grid.lengths, stats.gamma, topology.emission_of, occupancy,
+                          first, second)
+    return occupancy, first, second
 
 
 def _reseed(params, starved, grid, best_state_log_density, reseed_covars):

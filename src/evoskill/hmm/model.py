@@ -178,7 +178,7 @@ class GaussianHMM(BaseEstimator):
         for iteration in range(1, self.max_iter + 1):
             current = params.take(active)
             stats = em.expectations(current, grid, topology, self.covariance, workspace)
-            params.put(active, em.maximisation(current, stats, grid, self.covariance,
+            params.put(active, em.maximisation(current, stats, grid, topology, self.covariance,
                                                self.min_covar, base_covars))
             still = np.ones(active.size, dtype=bool)
             for position, (k, loglik) in enumerate(zip(active, stats.loglik.sum(axis=1))):
@@ -252,7 +252,7 @@ class GaussianHMM(BaseEstimator):
         """Total log-likelihood and emission-state posteriors (n_samples, n_states)."""
         grid, params, topology = self._inference_inputs(X, lengths)
         stats = em.expectations(params, grid, topology, self.covariance)
-        posterior = stats.component_posterior[0]
+        posterior = stats.component_posterior(grid, topology)[0]
         if self.n_mix > 1:
             posterior = posterior.reshape(posterior.shape[0], self.n_states, -1).sum(-1)
         return float(stats.loglik.sum()), posterior

@@ -22,7 +22,7 @@ class Grid:
     lengths: np.ndarray
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
-    X: np.ndarray  # (n, D), the first columns of design
+    X: np.ndarray  # (n, D), also the first columns of design
     # [X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities and
     # moments are linear in it
     design: np.ndarray
@@ -67,7 +67,8 @@ def make_grid(X, lengths, origin, products=False) -> Grid:
     valid = np.zeros(padded * S, dtype=bool)
     valid[rows] = True
     design = np.empty((X.shape[0], D + pairs[0].size + 1))
-    grid_X = np.subtract(X, origin, out=design[:, :D])
+    grid_X = X - origin  # contiguous: the compiled diagonal kernels read its rows
+    design[:, :D] = grid_X
     design[:, -1] = 1.0
     if products:
         column = D
