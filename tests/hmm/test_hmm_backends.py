@@ -359,7 +359,7 @@ def test_diagonal_emissions_and_moments_from_the_samples_agree(covariance, topol
     from evoskill.hmm.sequences import make_grid
 
     rng = np.random.default_rng(3)
-    lengths = np.array([70, 130, 65])  # 130 > two compiled blocks: a partial last block
+    lengths = np.array([70, 130, 1, 128, 65])  # compiled blocks of 64 steps: partial, whole
     X = rng.normal(size=(lengths.sum(), 4)) * [1.0, 3.0, 0.5, 2.0]
     shape = make_topology(topology, 3)
     K, H, C = 2, shape.n_hidden, shape.n_emission

@@ -11,6 +11,10 @@ The M-step maximises the expected complete log-likelihood subject to every covar
 eigenvalue being at least ``min_covar``: for a Gaussian that constrained maximiser is the
 sample covariance with its eigenvalues clipped at the floor (for diagonal and spherical models,
 the variances clipped).  Being an exact constrained maximiser, it keeps EM monotone.
+
+With the compiled kernels, single-Gaussian diagonal and spherical states are computed straight
+from the samples (:func:`compiled_diagonal`); the products with the grid's design below are
+the numpy path, and serve full covariances and mixtures.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,11 +23,27 @@ class Grid:
     lengths: np.ndarray
     rows: np.ndarray  # (n,) grid row of each sample of X
     valid: np.ndarray  # (padded * S,) row holds a sample
-    X: np.ndarray  # (n, D), also the first columns of design
-    # [X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities and
-    # moments are linear in it
-    design: np.ndarray
-    pairs: tuple  # two (Q,) feature index arrays
+    X: np.ndarray  # (n, D)
+    pairs: tuple  # two (Q,) feature index arrays: the products of the design
+
+    @functools.cached_property
+    def design(self) -> np.ndarray:
+        """[X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities
+        and moments are linear in it. Built on first use: the compiled diagonal kernels read
+        X alone."""
+        X = self.X
+        D = X.shape[1]
+        design = np.empty((X.shape[0], D + self.pairs[0].size + 1))
+        design[:, :D] = X
+        design[:, -1] = 1.0
+        if self.products:
+            column = D
+            for d in range(D):  # the pairs (d, d), (d, d + 1), ..., (d, D - 1): triu order
+                np.multiply(X[:, d:d + 1], X[:, d:], out=design[:, column:column + D - d])
+                column += D - d
+        else:
+            np.square(X, out=design[:, D:-1])
+        return design
 
     @property
     def products(self) -> bool:
@@ -66,18 +83,7 @@ def make_grid(X, lengths, origin, products=False) -> Grid:
     rows = time * S + np.repeat(np.arange(S), lengths)
     valid = np.zeros(padded * S, dtype=bool)
     valid[rows] = True
-    design = np.empty((X.shape[0], D + pairs[0].size + 1))
-    grid_X = X - origin  # contiguous: the compiled diagonal kernels read its rows
-    design[:, :D] = grid_X
-    design[:, -1] = 1.0
-    if products:
-        column = D
-        for d in range(D):  # the pairs (d, d), (d, d + 1), ..., (d, D - 1): triu order
-            np.multiply(grid_X[:, d:d + 1], grid_X[:, d:], out=design[:, column:column + D - d])
-            column += D - d
-    else:
-        np.square(grid_X, out=design[:, D:-1])
-    return Grid(lengths, rows, valid, grid_X, design, pairs)
+    return Grid(lengths, rows, valid, X - origin, pairs)
 
 
 def check_X(X, n_features=None):
