@@ -272,11 +272,13 @@ def test_a_transit_is_a_brief_passage_on_the_way_between_two_states(middle_mean,
     assert transits(_walks(dwells), means, VARIANCES, min_dwell=5) == expected
 
 
-def test_a_state_is_a_transit_only_if_most_of_its_visits_pass_briefly():
+def test_a_state_is_a_transit_only_if_most_of_its_samples_pass_briefly():
     means = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
-    mostly_dwelt = _walks([50, 6, 50], n=2) + _walks([50, 40, 50], n=4)
+    # two recordings stop in state 1 for 40 samples, four pass it in 6: 80 of its 104 samples
+    # are dwelt, however many brief visits the others make
+    mostly_dwelt = _walks([50, 6, 50], n=4) + _walks([50, 40, 50], n=2)
     assert transits(mostly_dwelt, means, VARIANCES, min_dwell=5) == ()
-    mostly_brief = _walks([50, 6, 50], n=4) + _walks([50, 40, 50], n=2)
+    mostly_brief = _walks([50, 6, 50], n=6) + _walks([50, 20, 50], n=1)
     assert transits(mostly_brief, means, VARIANCES, min_dwell=5) == (1,)
     # a state the recordings end in is not passed through
     ending = [np.repeat([0, 2, 1], [50, 50, 6]) for _ in range(6)]
@@ -284,6 +286,23 @@ def test_a_state_is_a_transit_only_if_most_of_its_visits_pass_briefly():
     # nor one they return from to where they came from (a brief excursion)
     excursion = [np.repeat([0, 1, 0, 2], [50, 6, 50, 50]) for _ in range(6)]
     assert transits(excursion, means, VARIANCES, min_dwell=5) == ()
+
+
+def test_two_brief_states_in_a_row_on_the_way_are_both_transits():
+    """A trail split in two: each brief state's visit looks past the other to the dwelt states
+    around both."""
+    means = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [4.5, 0.0]])
+    trail = [np.repeat([0, 1, 2, 3], [50, 6, 6, 50]) for _ in range(6)]
+    assert transits(trail, means, np.ones((4, 2)), min_dwell=5) == (1, 2)
+    stops = [np.repeat([0, 1, 2, 3], [50, 30, 30, 50]) for _ in range(6)]  # dwelt on the way
+    assert transits(stops, means, np.ones((4, 2)), min_dwell=5) == ()
+
+
+def test_a_state_dwelt_in_beside_a_much_longer_one_is_no_transit():
+    """Brief against its long neighbour, but not against the state on its other side."""
+    means = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+    walks = [np.repeat([0, 1, 2], [600, 100, 80]) for _ in range(6)]
+    assert transits(walks, means, VARIANCES, min_dwell=5) == ()
 
 
 def test_a_fitted_state_that_holds_the_ramps_between_two_postures_is_a_transit():

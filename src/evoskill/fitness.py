@@ -370,8 +370,9 @@ def state_moments(model: GaussianHMM) -> tuple[np.ndarray, np.ndarray]:
 
 
 # A transit's visits are passages between two different states, each shorter than this share
-# of the median visit of both; its mean lies within TRANSIT_OFF_SEGMENT of the segment between
-# theirs (root mean square over the features, in its own standard deviations).
+# of the median visit of both (and of the runs it passes between); its mean lies within
+# TRANSIT_OFF_SEGMENT of the segment between theirs (root mean square over the features, in its
+# own standard deviations).
 TRANSIT_SHORTER = 0.5
 TRANSIT_OFF_SEGMENT = 1.0
 
@@ -380,9 +381,13 @@ def transits(sequences, means, variances, min_dwell) -> tuple[int, ...]:
     """The transit states of a fitted model: states that hold the way between two others.
 
     Runs shorter than ``min_dwell`` are absorbed first (``qs.filter_short_runs``). A state is
-    a transit when at least half of its visits pass from one state to another (in one
-    sequence) and are short (``TRANSIT_SHORTER``), and its mean lies on the segment between
-    the two states it passes between most often (``TRANSIT_OFF_SEGMENT``): the trail of a
+    a transit when at least half of its samples lie in visits that pass from one state to
+    another (in one sequence) and are short (``TRANSIT_SHORTER``), and its mean lies on the
+    segment between the two states it passes between most often (``TRANSIT_OFF_SEGMENT``).
+    A visit's neighbours are the nearest runs on either side that it is short against, so a
+    trail split into two brief states passes between the dwelt states around both; a state
+    dwelt in at length in some recordings stays a state, however often others pass through it
+    briefly (docs/scorer.md, 0.14.0). Such a state is the trail of a
     movement from one posture to the next, which smoothing and sampling make and which the
     likelihood rewards modelling, but no state the skill dwells in. A brief state of its own
     (a grasp between a reach and a lift) lies off that segment. On Robonaut the transits of
@@ -397,18 +402,34 @@ def transits(sequences, means, variances, min_dwell) -> tuple[int, ...]:
     median = np.array([np.median(dwell[visits == j]) if np.any(visits == j) else 0.0
                        for j in range(len(means))])
     passages = collections.defaultdict(list)  # state -> its short passages, (from, to) sorted
+    passage_samples = np.zeros(len(means))
     for values, _, length in runs:
-        for before, state, after, n in zip(values[:-2], values[1:-1], values[2:], length[1:-1]):
-            if before != after and n < TRANSIT_SHORTER * min(median[before], median[after]):
+        for i in range(1, len(values) - 1):
+            state, n = values[i], length[i]
+            before = _dwelt_neighbour(values, length, i, -1)
+            after = _dwelt_neighbour(values, length, i, 1)
+            if (before is not None and after is not None and before != after
+                    and n < TRANSIT_SHORTER * min(median[before], median[after])):
                 passages[state].append((min(before, after), max(before, after)))
+                passage_samples[state] += n
+    samples = np.bincount(visits, weights=dwell, minlength=len(means))
     found = []
     for state in range(len(means)):
-        if 2 * len(passages[state]) < max(np.count_nonzero(visits == state), 1):
+        if not passages[state] or 2 * passage_samples[state] < samples[state]:
             continue
         (a, b), _ = collections.Counter(passages[state]).most_common(1)[0]
         if _off_segment(means[state], variances[state], means[a], means[b]) < TRANSIT_OFF_SEGMENT:
             found.append(state)
     return tuple(found)
+
+
+def _dwelt_neighbour(values, length, i, step):
+    """State of the nearest run before (step -1) or after (+1) run i that run i is short
+    against (at least 1 / TRANSIT_SHORTER times as long); None if there is none."""
+    j = i + step
+    while 0 <= j < len(values) and length[j] * TRANSIT_SHORTER < length[i]:
+        j += step
+    return values[j] if 0 <= j < len(values) and values[j] != values[i] else None
 
 
 def _off_segment(point, variances, start, end) -> float:
