@@ -59,7 +59,8 @@ def main():
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     for path in args.runs:
-        run = json.load(open(path))
+        with open(path) as file:
+            run = json.load(file)
         picked = [t for t in run["tasks"] if t.get("chosen")]
         jobs = [(t["task"], t["chosen"], t["true_states"], run["options"]["seed"]) for t in picked]
         with ProcessPoolExecutor(args.workers) as pool:
