@@ -384,15 +384,17 @@ def transits(sequences, means, variances, min_dwell) -> tuple[int, ...]:
     a transit when at least half of its samples lie in visits that pass from one state to
     another (in one sequence) and are short (``TRANSIT_SHORTER``), and its mean lies on the
     segment between the two states it passes between most often (``TRANSIT_OFF_SEGMENT``).
+    A transit is the trail of a movement from one posture to the next, which smoothing and
+    sampling make and which the likelihood rewards modelling, but no state the skill dwells
+    in. A brief state of its own (a grasp between a reach and a lift) lies off that segment.
+    On Robonaut the transits of 7-10 state fits last 6 samples against 40-70 for the true
+    states, and lie 0.1-0.7 standard deviations off their segment against 1.6-3.0
+    (docs/scorer.md).
+
     A visit's neighbours are the nearest runs on either side that it is short against, so a
     trail split into two brief states passes between the dwelt states around both; a state
     dwelt in at length in some recordings stays a state, however often others pass through it
-    briefly (docs/scorer.md, 0.14.0). Such a state is the trail of a
-    movement from one posture to the next, which smoothing and sampling make and which the
-    likelihood rewards modelling, but no state the skill dwells in. A brief state of its own
-    (a grasp between a reach and a lift) lies off that segment. On Robonaut the transits of
-    7-10 state fits last 6 samples against 40-70 for the true states, and lie 0.1-0.7
-    standard deviations off their segment against 1.6-3.0 (docs/scorer.md).
+    briefly (docs/scorer.md, 0.14.0).
     """
     runs = [qs.runs(qs.filter_short_runs(s, min_dwell)) for s in sequences if len(s)]
     if not runs:
