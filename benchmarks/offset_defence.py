@@ -15,7 +15,6 @@ weight can be checked against the offsets without a search.
 from __future__ import annotations
 
 import argparse
-import math
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 
@@ -24,13 +23,7 @@ import numpy as np
 from bench_science import SUITE
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.fitness import DEFAULT_WEIGHTS, Candidate, Settings, evaluate
-from evoskill.qs import FLOOR
-
-
-def weighted(metrics: dict, weights: dict) -> float:
-    """The fitness of ``metrics`` under ``weights`` (evoskill.qs.combine's geometric mean)."""
-    total = sum(weights.values())
-    return math.exp(sum(w * math.log(max(metrics[k], FLOOR)) for k, w in weights.items() if w) / total)
+from evoskill.qs import combine
 
 
 def task_scores(job):
@@ -49,13 +42,19 @@ def task_scores(job):
     return name, scores[0].metrics, [(s.candidate.key(), s.metrics) for s in scores[1:] if s.ok]
 
 
-def parse_weights(text: str) -> dict:
+def parse_weights(text: str, parser: argparse.ArgumentParser) -> dict:
+    """The default weights with the ``metric=value,...`` of ``text`` changed."""
     weights = dict(DEFAULT_WEIGHTS)
     for item in text.split(","):
-        key, value = item.split("=")
+        key, _, value = item.partition("=")
         if key not in weights:
-            raise SystemExit(f"--weights: unknown metric {key!r}; known: {', '.join(weights)}")
-        weights[key] = float(value)
+            parser.error(f"--weights {text!r}: unknown metric {key!r} (metrics: {', '.join(weights)})")
+        try:
+            weights[key] = float(value)
+        except ValueError:
+            parser.error(f"--weights {text!r}: the weight of {key} must be a number, got {value!r}")
+        if not weights[key] >= 0:
+            parser.error(f"--weights {text!r}: the weight of {key} must be >= 0, got {value}")
     return weights
 
 
@@ -65,7 +64,9 @@ def main() -> None:
                         help="a variant, metric=value[,metric=value...]; repeatable")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    variants = {"default": dict(DEFAULT_WEIGHTS)} | {text: parse_weights(text) for text in args.weights}
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}")
+    variants = {"default": dict(DEFAULT_WEIGHTS)} | {text: parse_weights(text, parser) for text in args.weights}
     jobs = [(name, spec, seed) for name, (spec, seed) in load_suite(SUITE).items()
             if "offset" in spec.distractors]
     with ProcessPoolExecutor(args.workers) as pool:
@@ -73,8 +74,8 @@ def main() -> None:
     margins = {label: [] for label in variants}
     for name, truth, offsets in results:
         for label, weights in variants.items():
-            best_key, best = max(((key, weighted(m, weights)) for key, m in offsets), key=lambda kv: kv[1])
-            margin = weighted(truth, weights) - best
+            best_key, best = max(((key, combine(m, weights)) for key, m in offsets), key=lambda kv: kv[1])
+            margin = combine(truth, weights) - best
             margins[label].append(margin)
             print(f"{name:28s} {label:30s} margin {margin:+.4f} over {best_key}")
     for label, values in margins.items():

@@ -16,7 +16,7 @@ Runs on the shipped real sets and on every task of the suite (``suite.toml``):
 from __future__ import annotations
 
 import argparse
-import math
+import statistics
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from bench_science import SUITE
 from evoskill.data import load_dataset
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.fitness import Settings, min_dwell_samples
-from evoskill.qs import common_start, consistency, recording_independence, transition_sparsity
+from evoskill.qs import FLOOR, common_start, consistency, recording_independence, transition_sparsity
 
 REAL = ("builtin:robonaut", "builtin:wiping-circular", "builtin:mocap6")
 COLUMNS = ("transition sparsity", "consistency", "common start", "recording independence")
@@ -52,7 +52,7 @@ def main() -> None:
              "|---" * (len(COLUMNS) + 4) + "|"]
     for name, dataset in datasets:
         n_states, scores = truth_scores(dataset)
-        mean = math.exp(sum(math.log(max(s, 1e-6)) for s in scores) / len(scores))
+        mean = statistics.geometric_mean(max(s, FLOOR) for s in scores)
         lines.append(f"| {name} | {n_states} | {len(dataset.recordings)} | "
                      + " | ".join(f"{s:.3f}" for s in scores) + f" | {mean:.3f} |")
     table = "\n".join(lines) + "\n"
