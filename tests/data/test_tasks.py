@@ -1,5 +1,6 @@
 """The simulated task suite: shapes, determinism, redundant groups, distractors, the suite file."""
 
+import importlib.util
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -161,6 +162,24 @@ def test_the_suite_has_thirty_tasks_spanning_the_ranges():
     assert {k for s in specs for k in s.distractors} == set(DISTRACTOR_KINDS)
     assert any(s.redundant and s.mirror for s in specs) and any(s.redundant and not s.mirror for s in specs)
     assert {s.one_group_suffices for s in specs} == {True, False}
+    assert len({seed for _, seed in suite.values()}) == len(suite)
+
+
+def test_a_drawn_held_out_suite_loads_is_reproducible_and_spans_the_ranges(tmp_path):
+    module = importlib.util.spec_from_file_location("draw_suite", SUITE.with_name("draw_suite.py"))
+    draw_suite = importlib.util.module_from_spec(module)
+    module.loader.exec_module(draw_suite)
+    first, second, other = tmp_path / "a.toml", tmp_path / "b.toml", tmp_path / "c.toml"
+    for path, seed in ((first, 5), (second, 5), (other, 6)):
+        assert draw_suite.main(["--seed", str(seed), "--tasks", "40", "--out", str(path)]) == 0
+    assert first.read_text() == second.read_text() != other.read_text()
+    suite = load_suite(first)
+    assert len(suite) == 40
+    specs = [spec for spec, _ in suite.values()]
+    assert {s.shape for s in specs} == set(SHAPES)
+    assert all(s.recordings * s.samples <= draw_suite.MAX_TOTAL_SAMPLES for s in specs)
+    assert all(s.samples >= draw_suite.MIN_SAMPLES_PER_SEGMENT * s.max_segments() for s in specs)
+    assert any(s.redundant for s in specs) and any(s.recordings <= 3 for s in specs)
     assert len({seed for _, seed in suite.values()}) == len(suite)
 
 
