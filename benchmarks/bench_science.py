@@ -78,18 +78,25 @@ def _best(cache):
     return min((s for s in cache.values() if s.ok), key=lambda s: (-s.fitness, s.candidate.key()))
 
 
-def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float:
-    """NMI of hmmlearn's diagonal HMM (best of ORACLE_RESTARTS by likelihood) against the truth."""
+def hmm_nmi(dataset, groups, n_states: int, seed: int = 0) -> float | None:
+    """NMI of hmmlearn's diagonal HMM (best of ORACLE_RESTARTS by likelihood) against the truth;
+    None if every restart failed (hmmlearn ends a degenerate fit, such as one on a constant
+    group, with NaN parameters and raises when it scores them)."""
     features = Preprocessor.for_groups(dataset, groups).fit_transform(dataset.recordings)
     best = None
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         for restart in range(ORACLE_RESTARTS):
             model = GaussianHMM(n_states, "diag", n_iter=50, random_state=seed + restart)
-            model.fit(features.X, features.lengths)
-            loglik = model.score(features.X, features.lengths)
-            if best is None or loglik > best[0]:
+            try:
+                model.fit(features.X, features.lengths)
+                loglik = model.score(features.X, features.lengths)
+            except ValueError:
+                continue
+            if np.isfinite(loglik) and (best is None or loglik > best[0]):
                 best = (loglik, model)
+    if best is None:
+        return None
     states = best[1].predict(features.X, features.lengths)
     return float(normalized_mutual_info_score(np.concatenate(features.labels), states))
 
@@ -135,7 +142,7 @@ def summary(rows: list[dict]) -> dict:
         values = [r[key] for r in rows if r[key] is not None]
         return float(np.median(values)) if values else None
 
-    ratios = [r["nmi"] / r["oracle_nmi"] for r in rows if r["nmi"] is not None and r["oracle_nmi"] > 0]
+    ratios = [r["nmi"] / r["oracle_nmi"] for r in rows if r["nmi"] is not None and (r["oracle_nmi"] or 0) > 0]
     return {
         "tasks": len(rows),
         "groups_exactly_informative_pct": 100.0 * np.mean([r["exactly_informative"] for r in rows]),
@@ -215,19 +222,27 @@ def main(argv=None) -> int:
     options = {"population": args.population, "generations": args.generations, "seed": args.seed,
                "sweep": args.sweep, "interleave": args.interleave}
     cheapest_first = sorted(names, key=lambda n: suite[n][0].recordings * suite[n][0].samples)
-    rows = {}
+    rows, failed = {}, []
     with ProcessPoolExecutor(args.workers) as pool:
-        futures = [pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed,
-                               args.sweep, args.interleave)
-                   for n in cheapest_first]
+        futures = {pool.submit(run_task, n, *suite[n], args.population, args.generations, args.seed,
+                               args.sweep, args.interleave): n
+                   for n in cheapest_first}
         for future in as_completed(futures):
-            row = future.result()
+            try:
+                row = future.result()
+            except Exception as error:  # one broken task must not cost the others their rows
+                failed.append(futures[future])
+                print(f"{futures[future]} failed: {error!r}", file=sys.stderr, flush=True)
+                continue
             rows[row["task"]] = row
             print(f"[{len(rows)}/{len(names)}] {row['task']}: {row['chosen']} exact={row['exactly_informative']} "
-                  f"nmi={row['nmi']} oracle={row['oracle_nmi']:.2f} ({row['seconds']:.0f} s)", file=sys.stderr, flush=True)
+                  f"nmi={row['nmi']} oracle={row['oracle_nmi']} ({row['seconds']:.0f} s)", file=sys.stderr, flush=True)
             # Written after every task, so an interrupted run keeps what it finished.
-            text = write_results([rows[n] for n in names if n in rows], options, args, len(names))
-    print(text)
+            write_results([rows[n] for n in names if n in rows], options, args, len(names))
+    print(write_results([rows[n] for n in names if n in rows], options, args, len(names)))
+    if failed:
+        print(f"{len(failed)} tasks failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
 
 
