@@ -2,8 +2,9 @@
 
 Per task: a GA over every group subset x 2..12 states or auto x the three topologies, scored by
 the default scorer, with the README demo's size (population 24, 15 generations; 12 x 8 before
-0.5.0, whose budget often never reached the right candidate), then the final sweep of the best
-groups' state counts and topologies as ``[search] final_sweep`` does (``--no-sweep``: without);
+0.5.0, whose budget often never reached the right candidate), then the final sweep as
+``[search] final_sweep`` does it (forward selection of groups, then the best subsets' state
+counts and topologies; ``--no-sweep``: without);
 then, for the best candidate:
 
 - groups: whether the chosen groups are exactly informative (no distractor; every informative
@@ -42,7 +43,7 @@ from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
-from evoskill.search.run import subset_leaders, sweep_around
+from evoskill.search.run import forward_selection, subset_leaders, sweep_around
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -52,8 +53,8 @@ ORACLE_RESTARTS = 3
 def ga_search(dataset, settings: Settings, population: int, generations: int, seed: int,
               sweep: bool = True):
     """The best score of a GA run (as evoskill run would do it, without a run folder), and the
-    number of distinct candidates evaluated.  ``sweep``: then the final sweep of the best
-    candidate's groups, as ``[search] final_sweep`` (on by default) does."""
+    number of distinct candidates evaluated.  ``sweep``: then the final sweep, as ``[search]
+    final_sweep`` (on by default) does it."""
     codec = GenomeCodec(GenomeSpace(groups=tuple(dataset.group_names), states=STATES))
     engine = GeneticAlgorithm(codec, population)
     rng = np.random.default_rng(seed)
@@ -67,10 +68,15 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             engine.tell(genomes, [cache[c.key()] for c in candidates])
             if generation < generations - 1:
                 genomes = engine.ask(rng)
+
+        def score(candidates):
+            new = [c for c in candidates if c.key() not in cache]
+            cache.update((s.candidate.key(), s) for s in evaluator.map(new))
+            return [cache[c.key()] for c in candidates]
+
         if sweep and any(s.ok for s in cache.values()):
-            around = sweep_around(subset_leaders(cache.values()), codec)
-            cache.update((s.candidate.key(), s)
-                         for s in evaluator.map([c for c in around if c.key() not in cache]))
+            forward_selection(_best(cache).candidate, tuple(dataset.group_names), score)
+            score(sweep_around(subset_leaders(cache.values()), codec))
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
 
 
@@ -164,7 +170,8 @@ def markdown(rows: list[dict], totals: dict, options: dict) -> str:
         f"states {STATES[0]}..{STATES[1]} or auto, "
         + ("default scorer" if options.get("interleave", 1) == 1
            else f"default scorer but [scorer] interleave = {options['interleave']}")
-        + (", then the final sweep of the best groups' state counts x topologies." if options.get("sweep")
+        + (", then the final sweep (forward group selection, the best subsets' state counts x topologies)."
+           if options.get("sweep")
            else ", without the final sweep (--no-sweep)."),
         "",
         "| task | K | groups | samples | chosen | exact | state err | NMI | oracle NMI | all-groups NMI | evals | s |",
@@ -201,7 +208,7 @@ def main(argv=None) -> int:
     parser.add_argument("--generations", type=int, default=15, help="GA generations (default 15, the demo's)")
     parser.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     parser.add_argument("--no-sweep", dest="sweep", action="store_false",
-                        help="leave out the final sweep of the best groups' state counts and topologies")
+                        help="leave out the final sweep (forward group selection, state counts, topologies)")
     parser.add_argument("--interleave", type=int, default=1,
                         help="held-out blocks of each fold per recording ([scorer] interleave; default 1)")
     parser.add_argument("--out", help="write the rows and rates as JSON")

@@ -67,11 +67,15 @@ def test_the_final_sweep_plans_its_candidates_and_reports_its_line():
     console = Console(out=out, err=io.StringIO())
     console.progress.interval = 60
     state = SimpleNamespace(log=[{"evaluations": 10, "cache_hits": 0}], best={"fitness": 0.4, "key": "A|states=3"})
-    console.sweep_started(state, 7)
-    assert (console.progress.done, console.progress.planned) == (10, 17)
-    state.sweep, state.best = {"evaluations": 7, "cache_hits": 2, "seconds": 1.5}, {"fitness": 0.5, "key": "A|states=4"}
+    console.sweep_started(state, 3)  # the forward selection's first round
+    assert (console.progress.done, console.progress.planned) == (10, 13)
+    console.sweep_started(state, 4, done=3)  # the state counts and topologies
+    assert (console.progress.done, console.progress.planned) == (13, 17)
+    state.sweep = {"evaluations": 7, "cache_hits": 2, "forward_evaluations": 3, "seconds": 1.5}
+    state.best = {"fitness": 0.5, "key": "A|states=4"}
     console.sweep_finished(state)
-    assert "sweep    evaluations   7 (cache hits   2)  best 0.5000  1.5 s  A|states=4" in out.getvalue()
+    assert ("sweep    evaluations   7 (cache hits   2, forward selection 3)  best 0.5000  1.5 s  A|states=4"
+            in out.getvalue())
     console.close()
 
 

@@ -7,14 +7,14 @@ import signal
 from pathlib import Path
 
 import pytest
-from search_helpers import outcome, read_csv, write_search
+from search_helpers import GROUPS, outcome, read_csv, write_search
 
 from evoskill.candidate import Candidate
 from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search import parallel
 from evoskill.search.genome import GenomeCodec, GenomeSpace
-from evoskill.search.run import SWEPT_SUBSETS, Search, subset_leaders, sweep_around
+from evoskill.search.run import SWEPT_SUBSETS, Search, forward_selection, subset_leaders, sweep_around
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
@@ -71,17 +71,32 @@ def test_a_run_writes_the_documented_folder(folder, reference):
     assert float(generations[-1]["best_fitness"]) == max(fitness)
     best_fitness = [float(g["best_fitness"]) for g in generations]
     assert best_fitness == sorted(best_fitness)
-    # the final sweep, under generation 4: every state count x topology of the best candidate of
-    # each of the three best group subsets of the generations (every gene but those two is fixed here)
-    ranked = sorted((e for e in evaluations if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
+    # the final sweep, under generation 4: first the forward selection of groups at the
+    # generations' best genes (replayed here from the recorded fitness values), then every
+    # state count x topology of the best candidate of each of the three best group subsets
+    # of all that (every gene but those two is fixed here)
+    recorded = {e["key"]: e for e in everything}
+    best_genes = generations[-1]["best_key"].split("|", 1)[1]
+    forward = []
+
+    def score(candidates):
+        forward.extend(c.key() for c in candidates)
+        rows = [recorded[c.key()] for c in candidates]
+        return [Score(c, float(r["fitness"]), {}, 0, 0, 0.0, r["failure"] or None) for c, r in zip(candidates, rows)]
+
+    template = Candidate(("SF",), int(best_genes.split("|")[0].split("=")[1]), best_genes.split("|")[1].split("=")[1])
+    forward_selection(template, GROUPS, score)
+    assert {f"{g}|{best_genes}" for g in GROUPS} <= set(forward)
+    before_sweep = [e for e in everything if int(e["generation"]) < 4 or e["key"] in forward]
+    ranked = sorted((e for e in before_sweep if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
     subsets = list(dict.fromkeys(e["groups"] for e in ranked))[:SWEPT_SUBSETS]
-    assert subsets[0] == generations[-1]["best_key"].split("|")[0] and len(subsets) == SWEPT_SUBSETS
+    assert len(subsets) == SWEPT_SUBSETS
     around = {f"{groups}|states={k}|topology={t}|drop=2/harsh"
               for groups in subsets for k in (3, 4) for t in ("ergodic", "left-right")}
     swept = {e["key"] for e in everything if e["generation"] == "4"}
-    assert swept == around - {e["key"] for e in evaluations} and swept
+    assert swept == (around | set(forward)) - {e["key"] for e in evaluations} and swept
     assert best["fitness"] == max(float(e["fitness"]) for e in everything)
-    assert best["key"] in around
+    assert best["key"] in around | set(forward)
     assert (reference / "checkpoint.prev.json").exists() and (reference / "best" / "automaton.json").exists()
     assert not [p for p in reference.iterdir() if p.name.endswith(".tmp")]
 
@@ -111,6 +126,25 @@ def test_the_sweep_takes_the_best_candidate_of_each_of_the_best_group_subsets():
     around = sweep_around(leaders[:2], codec)
     assert len(around) == 2 * 2 * 2 and {c.covariance for c in around[4:]} == {"full"}
     assert {(c.n_states, c.topology) for c in around[:4]} == {(k, t) for k in (2, 3) for t in ("ergodic", "symmetric")}
+
+
+def test_forward_selection_adds_the_best_group_while_a_round_improves():
+    fitness = {("A",): 0.90, ("B",): 0.50, ("C",): 0.40, ("D",): 0.92,
+               ("A", "D"): 0.95, ("B", "D"): 0.93, ("C", "D"): 0.60,
+               ("A", "B", "D"): 0.94, ("A", "C", "D"): 0.95}  # ties A+D: no gain, so it stops
+    rounds = []
+
+    def score(candidates):
+        rounds.append([c.groups for c in candidates])
+        return [Score(c, fitness[c.groups], {}, 3, 5, 0.0, "failed" if c.groups == ("C",) else None)
+                for c in candidates]
+
+    template = Candidate(("B", "C"), 6, "symmetric")
+    best = forward_selection(template, ("A", "B", "C", "D"), score)
+    assert best.candidate == Candidate(("A", "D"), 6, "symmetric")
+    assert rounds == [[("A",), ("B",), ("C",), ("D",)], [("A", "D"), ("B", "D"), ("C", "D")],
+                      [("A", "B", "D"), ("A", "C", "D")]]
+    assert forward_selection(template, ("C",), score) is None  # every candidate failed
 
 
 def test_without_the_final_sweep_the_generations_best_is_the_answer(folder, reference, tmp_path, capsys):

@@ -235,6 +235,7 @@ def run_summary(folder) -> dict:
         "cache_hits": sum(row["cache_hits"] for row in log),
         "sweep": None if sweep is None else {
             "evaluations": sweep["evaluations"], "cache_hits": sweep["cache_hits"], "seconds": sweep["seconds"],
+            "forward_evaluations": sweep.get("forward_evaluations", 0),  # 0 before 0.15.0
             "best_before": sweep["best_before"],
         },
         "best": None if best is None else score_document(best),
@@ -265,7 +266,8 @@ def _status(args: argparse.Namespace) -> int:
         before = sweep["best_before"]
         change = "kept the best" if before["key"] == summary["best"]["key"] else (
             f"replaced {before['fitness']:.4f} {before['key']}")
-        print(f"  final sweep  {sweep['evaluations']} evaluations, cache hits {sweep['cache_hits']}; {change}")
+        print(f"  final sweep  {sweep['evaluations']} evaluations ({sweep['forward_evaluations']} of them forward "
+              f"selection), cache hits {sweep['cache_hits']}; {change}")
     best = summary["best"]
     if best:
         print(f"  best         {best['fitness']:.4f}  {best['key']}  ({best['fitted_states']} fitted states)")

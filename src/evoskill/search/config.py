@@ -19,7 +19,7 @@ Every section is optional except ``dataset``::
     prune = false                         # score new candidates cheaply first (evoskill.search.fidelity)
     keep_fraction = 0.25                  # share of each batch, best by cheap fitness, scored fully
     cheap_max_iter = 10                   # Baum-Welch iterations of the cheap evaluation
-    final_sweep = true                    # at the end, score every state count x topology of the 3 best group subsets
+    final_sweep = true                    # at the end: forward group selection, then the best subsets' state counts
 
     [genome]                              # the candidate space
     groups = ["SF", "SM", "T"]            # groups the mask may select; default: all of the dataset's
@@ -110,7 +110,7 @@ class SearchOptions:
     prune: bool = False  # multi-fidelity evaluation (evoskill.search.fidelity)
     keep_fraction: float = 0.25  # of each batch of new candidates, by cheap fitness, evaluated fully
     cheap_max_iter: int = 10  # Baum-Welch iterations of the cheap evaluation
-    final_sweep: bool = True  # then every state value x topology of the 3 best group subsets
+    final_sweep: bool = True  # then forward group selection, and the 3 best subsets' state values x topologies
 
 
 @dataclass(frozen=True)

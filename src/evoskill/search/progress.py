@@ -167,11 +167,13 @@ class Console:
         best = state.best["fitness"] if state.best else None
         self.progress.plan(self._done_before, planned, best, time_left)
 
-    def sweep_started(self, state, new: int) -> None:
-        """The final sweep of a run whose generations are over evaluates ``new`` candidates."""
+    def sweep_started(self, state, new: int, done: int = 0) -> None:
+        """The final sweep of a run whose generations are over (forward selection of groups,
+        then the state counts and topologies) evaluates ``new`` more candidates after the
+        ``done`` it has evaluated so far."""
         if self.quiet:
             return
-        self._done_before = sum(row["evaluations"] for row in state.log)
+        self._done_before = sum(row["evaluations"] for row in state.log) + done
         self.progress.plan(self._done_before, self._done_before + new, state.best["fitness"])
 
     def evaluated(self, done: int, total: int, score=None) -> None:
@@ -189,7 +191,8 @@ class Console:
     def sweep_finished(self, state) -> None:
         sweep = state.sweep
         self.message(
-            f"sweep    evaluations {sweep['evaluations']:>3} (cache hits {sweep['cache_hits']:>3})"
+            f"sweep    evaluations {sweep['evaluations']:>3} (cache hits {sweep['cache_hits']:>3},"
+            f" forward selection {sweep['forward_evaluations']})"
             f"  best {state.best['fitness']:.4f}  {sweep['seconds']:.1f} s  {state.best['key']}"
         )
 

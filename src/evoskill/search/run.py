@@ -8,12 +8,13 @@ any checkpoint, with any number of workers, ends exactly as an uninterrupted run
 pruning search (evoskill.search.fidelity) scores each generation's new candidates cheaply
 first and decides which to score fully from them and the cache alone.
 
-When the generations are over, a final sweep (``[search] final_sweep``) scores every state
-count and topology of the best candidates of the :data:`SWEPT_SUBSETS` best group subsets and
-keeps the best of all. The engine proposes state counts only through its variation operators,
-so the generations alone leave neighbouring counts of the winning groups unscored, and a
-runner-up subset may beat the winner at a count the search never tried (docs/runs.md, "The
-final sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
+When the generations are over, a final sweep (``[search] final_sweep``) selects groups
+forward from the best candidate (:func:`forward_selection`), then scores every state count and
+topology of the best candidates of the :data:`SWEPT_SUBSETS` best group subsets and keeps the
+best of all. The engine proposes state counts only through its variation operators, so the
+generations alone leave neighbouring counts of the winning groups unscored, and a runner-up
+subset may beat the winner at a count the search never tried (docs/runs.md, "The final
+sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
 run reopened with higher limits drops it and continues exactly as a run started with those
 limits would.
 """
@@ -62,6 +63,31 @@ def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
     for score in sorted((s for s in scores if s.ok), key=lambda s: (-s.fitness, s.candidate.key())):
         leaders.setdefault(replace(score.candidate, n_states=AUTO, topology="ergodic").key(), score)
     return [score.candidate for score in list(leaders.values())[:n]]
+
+
+def forward_selection(template: Candidate, groups: tuple[str, ...], score) -> Score | None:
+    """Greedy forward selection of groups (Kohavi and John 1997, "Wrappers for feature subset
+    selection"): every group alone, then the best selection with each other group added, while
+    the best of a round beats the round before. Every other gene is the template's.
+
+    A GA samples few small subsets among many groups, and the fitness of a subset is not
+    monotone in its groups: a few distractors together may outscore some of them with the
+    informative group, so no one-group step leads from such a pick to the informative group
+    alone. ``score`` maps a list of candidates to their scores (cached by the caller). Returns
+    the best score found (ties to the smaller key), None if every candidate failed.
+    """
+    selected, current = (), None
+    while len(selected) < len(groups):
+        trials = [replace(template, groups=tuple(g for g in groups if g in selected or g == new))
+                  for new in groups if new not in selected]
+        scores = [s for s in score(trials) if s.ok]
+        if not scores:
+            break
+        top = min(scores, key=lambda s: (-s.fitness, s.candidate.key()))
+        if current is not None and top.fitness <= current.fitness:
+            break
+        selected, current = top.candidate.groups, top
+    return current
 
 
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
@@ -208,24 +234,38 @@ class Search:
         self.console.generation_finished(row, options.generations)
 
     def _sweep(self, evaluator: Evaluator, signals: StopSignals) -> None:
-        """Score every state count x topology of the best subsets' leaders; keep the best of all.
+        """Forward selection of groups from the best candidate, then every state count x
+        topology of the best subsets' leaders; keep the best of all.
 
         Its evaluations are full (a pruning search's cheap pass decides nothing here) and enter
-        evaluations.csv under the generation after the last; the engine never sees them.
+        evaluations.csv under the generation after the last, in one save at the end (a stop
+        meanwhile loses them all, and resume does the sweep again); the engine never sees them.
         """
         signals.check()
         state = self.state
         start = time.perf_counter()
-        around = self._sweep_around()
-        new = self._unscored(around)
-        self.console.sweep_started(state, len(new))
-        fresh = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
-        for evaluation in fresh:
-            self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
         before = {"best_before": state.best, "evaluations_before": state.evaluations}
-        self._update_best([e.score for e in fresh])
+        fresh: list[Evaluation] = []
+        asked = 0
+
+        def score(candidates: list[Candidate]) -> list[Score]:
+            nonlocal asked
+            asked += len(candidates)
+            new = self._unscored(candidates)
+            self.console.sweep_started(state, len(new), done=len(fresh))
+            evaluations = [Evaluation(s) for s in evaluator.map(new, self.console.evaluated)]
+            for evaluation in evaluations:
+                self.cache[evaluation.score.candidate.key()] = (state.generation, evaluation)
+            fresh.extend(evaluations)
+            self._update_best([e.score for e in evaluations])
+            return [self.cache[c.key()][1].score for c in candidates]
+
+        best = self.cache[state.best["key"]][1].score.candidate
+        forward_selection(best, self.codec.space.groups, score)
+        forward = len(fresh)
+        score(self._sweep_around())
         state.sweep = {
-            "evaluations": len(new), "cache_hits": len(around) - len(new),
+            "evaluations": len(fresh), "cache_hits": asked - len(fresh), "forward_evaluations": forward,
             "seconds": round(time.perf_counter() - start, 3), **before,
         }
         self._save(signals, state.generation, fresh)
