@@ -43,7 +43,7 @@ from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
-from evoskill.search.run import forward_selection, subset_leaders, sweep_around
+from evoskill.search.run import forward_selection, subset_leaders, sweep_around, with_selection
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -75,8 +75,9 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             return [cache[c.key()] for c in candidates]
 
         if sweep and any(s.ok for s in cache.values()):
-            forward_selection(_best(cache).candidate, tuple(dataset.group_names), score)
-            score(sweep_around(subset_leaders(cache.values()), codec))
+            leaders = subset_leaders(cache.values())
+            selected = forward_selection(_best(cache).candidate, tuple(dataset.group_names), score)
+            score(sweep_around(with_selection(leaders, selected), codec))
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
 
 

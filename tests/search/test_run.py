@@ -14,7 +14,9 @@ from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score
 from evoskill.search import parallel
 from evoskill.search.genome import GenomeCodec, GenomeSpace
-from evoskill.search.run import SWEPT_SUBSETS, Search, forward_selection, subset_leaders, sweep_around
+from evoskill.search.run import (
+    SWEPT_SUBSETS, Search, forward_selection, subset_leaders, sweep_around, with_selection,
+)
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
@@ -85,12 +87,12 @@ def test_a_run_writes_the_documented_folder(folder, reference):
         return [Score(c, float(r["fitness"]), {}, 0, 0, 0.0, r["failure"] or None) for c, r in zip(candidates, rows)]
 
     template = Candidate(("SF",), int(best_genes.split("|")[0].split("=")[1]), best_genes.split("|")[1].split("=")[1])
-    forward_selection(template, GROUPS, score)
+    selected = forward_selection(template, GROUPS, score)
     assert {f"{g}|{best_genes}" for g in GROUPS} <= set(forward)
-    before_sweep = [e for e in everything if int(e["generation"]) < 4 or e["key"] in forward]
-    ranked = sorted((e for e in before_sweep if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
+    ranked = sorted((e for e in evaluations if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
     subsets = list(dict.fromkeys(e["groups"] for e in ranked))[:SWEPT_SUBSETS]
     assert len(subsets) == SWEPT_SUBSETS
+    subsets += ["+".join(selected.candidate.groups)]
     around = {f"{groups}|states={k}|topology={t}|drop=2/harsh"
               for groups in subsets for k in (3, 4) for t in ("ergodic", "left-right")}
     swept = {e["key"] for e in everything if e["generation"] == "4"}
@@ -145,6 +147,15 @@ def test_forward_selection_adds_the_best_group_while_a_round_improves():
     assert rounds == [[("A",), ("B",), ("C",), ("D",)], [("A", "D"), ("B", "D"), ("C", "D")],
                       [("A", "B", "D"), ("A", "C", "D")]]
     assert forward_selection(template, ("C",), score) is None  # every candidate failed
+
+
+def test_the_forward_selections_pick_joins_the_swept_subsets_without_displacing_one():
+    leaders = [Candidate(("A",), 5), Candidate(("B",), 3), Candidate(("A", "B"), 4, "symmetric")]
+    pick = Score(Candidate(("C",), 5), 0.99, {}, 5, 5, 0.0)
+    assert with_selection(leaders, pick) == leaders + [pick.candidate]
+    again = Score(Candidate(("B",), 7, "left-right"), 0.99, {}, 7, 7, 0.0)  # B is swept already
+    assert with_selection(leaders, again) == leaders
+    assert with_selection(leaders, None) == leaders
 
 
 def test_without_the_final_sweep_the_generations_best_is_the_answer(folder, reference, tmp_path, capsys):

@@ -10,8 +10,8 @@ first and decides which to score fully from them and the cache alone.
 
 When the generations are over, a final sweep (``[search] final_sweep``) selects groups
 forward from the best candidate (:func:`forward_selection`), then scores every state count and
-topology of the best candidates of the :data:`SWEPT_SUBSETS` best group subsets and keeps the
-best of all. The engine proposes state counts only through its variation operators, so the
+topology of the best candidates of the generations' :data:`SWEPT_SUBSETS` best group subsets and
+of the forward selection's pick, and keeps the best of all. The engine proposes state counts only through its variation operators, so the
 generations alone leave neighbouring counts of the winning groups unscored, and a runner-up
 subset may beat the winner at a count the search never tried (docs/runs.md, "The final
 sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
@@ -88,6 +88,18 @@ def forward_selection(template: Candidate, groups: tuple[str, ...], score) -> Sc
             break
         selected, current = top.candidate.groups, top
     return current
+
+
+def with_selection(leaders: list[Candidate], selected: Score | None) -> list[Candidate]:
+    """The generations' subset leaders, and the forward selection's pick if its subset is not
+    among them. The pick is added, never ranked in: a runner-up subset that the sweep lifts
+    above every other may score below the pick before the sweep."""
+    if selected is None:
+        return leaders
+    subset = replace(selected.candidate, n_states=AUTO, topology="ergodic").key()
+    if any(replace(c, n_states=AUTO, topology="ergodic").key() == subset for c in leaders):
+        return leaders
+    return leaders + [selected.candidate]
 
 
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
@@ -235,7 +247,8 @@ class Search:
 
     def _sweep(self, evaluator: Evaluator, signals: StopSignals) -> None:
         """Forward selection of groups from the best candidate, then every state count x
-        topology of the best subsets' leaders; keep the best of all.
+        topology of the generations' best subsets' leaders and of the selection's pick; keep the
+        best of all.
 
         Its evaluations are full (a pruning search's cheap pass decides nothing here) and enter
         evaluations.csv under the generation after the last, in one save at the end (a stop
@@ -261,9 +274,10 @@ class Search:
             return [self.cache[c.key()][1].score for c in candidates]
 
         best = self.cache[state.best["key"]][1].score.candidate
-        forward_selection(best, self.codec.space.groups, score)
+        leaders = subset_leaders(e.score for _, e in self.cache.values() if e.full)
+        selected = forward_selection(best, self.codec.space.groups, score)
         forward = len(fresh)
-        score(self._sweep_around())
+        score(sweep_around(with_selection(leaders, selected), self.codec))
         state.sweep = {
             "evaluations": len(fresh), "cache_hits": asked - len(fresh), "forward_evaluations": forward,
             "seconds": round(time.perf_counter() - start, 3), **before,
