@@ -531,18 +531,23 @@ BLOCK = 64
 @_jit
 def _blocks(lengths):
     """(sequence, its first sample's row in X, first step, steps) of every block of at most
-    BLOCK steps of a sequence, sequence after sequence."""
+    BLOCK steps of a sequence, in time-major order (every sequence's first block, then every
+    second block, ...), so that consecutive blocks read and write neighbouring memory of the
+    time-major (Tp, K, S, H) arrays."""
     count = 0
     for n in lengths:
         count += (n + BLOCK - 1) // BLOCK
     table = np.empty((count, 4), dtype=np.intp)
-    i, first = 0, 0
-    for s in range(lengths.size):
-        for t0 in range(0, lengths[s], BLOCK):
-            table[i, 0], table[i, 1], table[i, 2] = s, first, t0
-            table[i, 3] = min(BLOCK, lengths[s] - t0)
-            i += 1
-        first += lengths[s]
+    first = np.zeros(lengths.size, dtype=np.intp)
+    for s in range(1, lengths.size):
+        first[s] = first[s - 1] + lengths[s - 1]
+    i = 0
+    for t0 in range(0, lengths.max(), BLOCK):
+        for s in range(lengths.size):
+            if t0 < lengths[s]:
+                table[i, 0], table[i, 1], table[i, 2] = s, first[s], t0
+                table[i, 3] = min(BLOCK, lengths[s] - t0)
+                i += 1
     return table
 
 
@@ -561,22 +566,32 @@ def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log
 
     A component's log-density is ``constant + sum_d x_d (quadratic_d x_d + linear_d)``
     (coefficients (K, C, D) and (K, C)); hidden position j emits component emission_of[j].
+    Each block of samples is copied feature-major once for all K models; the sum over
+    features takes four at a time, which halves the passes over the block's densities.
     """
     D = X.shape[1]
     Tp, K, S, H = log_b.shape
     C = constant.shape[1]
     block, density = np.empty((D, BLOCK)), np.empty((C, BLOCK))
-    for k in range(K):
-        for s, row, t0, m in _blocks(lengths):
-            _feature_major(X, row + t0, m, block)
+    D4 = D - D % 4
+    for s, row, t0, m in _blocks(lengths):
+        _feature_major(X, row + t0, m, block)
+        for k in range(K):
             for c in range(C):
                 out = density[c]
                 for b in range(m):
                     out[b] = constant[k, c]
-                for d in range(D):
-                    q, l, x = quadratic[k, c, d], linear[k, c, d], block[d]
+                q, l = quadratic[k, c], linear[k, c]
+                for d in range(0, D4, 4):
+                    x0, x1, x2, x3 = block[d], block[d + 1], block[d + 2], block[d + 3]
                     for b in range(m):
-                        out[b] += x[b] * (q * x[b] + l)
+                        out[b] += ((x0[b] * (q[d] * x0[b] + l[d]) + x1[b] * (q[d + 1] * x1[b] + l[d + 1]))
+                                   + (x2[b] * (q[d + 2] * x2[b] + l[d + 2])
+                                      + x3[b] * (q[d + 3] * x3[b] + l[d + 3])))
+                for d in range(D4, D):
+                    x = block[d]
+                    for b in range(m):
+                        out[b] += x[b] * (q[d] * x[b] + l[d])
             for b in range(m):
                 t = t0 + b
                 peak = density[emission_of[0], b]
@@ -585,8 +600,9 @@ def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log
                 shift[k, t * S + s] = peak
                 for j in range(H):
                     log_b[t, k, s, j] = density[emission_of[j], b] - peak
-        for s in range(S):
-            for t in range(lengths[s], Tp):
+    for s in range(S):
+        for t in range(lengths[s], Tp):
+            for k in range(K):
                 for j in range(H):
                     log_b[t, k, s, j] = 0.0
 
@@ -594,20 +610,20 @@ def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log
 @_jit(fastmath={"reassoc", "contract"})
 def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
     """Per component (K, C): occupancy, first and second moments (K, C, D) of X (n, D)
-    weighted by the hidden posteriors ``gamma`` (Tp, K, S, H) of the positions emitting it."""
+    weighted by the hidden posteriors ``gamma`` (Tp, K, S, H) of the positions emitting it.
+    Each block of samples is copied feature-major once for all K models; each pass over a
+    feature serves two components."""
     D = X.shape[1]
     Tp, K, S, H = gamma.shape
     C = occupancy.shape[1]
-    block, squares, weight = np.empty((D, BLOCK)), np.empty((D, BLOCK)), np.empty((C, BLOCK))
+    block, weight = np.empty((D, BLOCK)), np.empty((C, BLOCK))
     occupancy[:] = 0.0
     first[:] = 0.0
     second[:] = 0.0
-    for k in range(K):
-        for s, row, t0, m in _blocks(lengths):
-            _feature_major(X, row + t0, m, block)
-            for d in range(D):
-                for b in range(m):
-                    squares[d, b] = block[d, b] * block[d, b]
+    C2 = C - C % 2
+    for s, row, t0, m in _blocks(lengths):
+        _feature_major(X, row + t0, m, block)
+        for k in range(K):
             weight[:] = 0.0
             for b in range(m):
                 for j in range(H):
@@ -618,14 +634,29 @@ def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
                 for b in range(m):
                     total += w[b]
                 occupancy[k, c] += total
-                for d in range(D):
-                    x, x2 = block[d], squares[d]
-                    linear, square = 0.0, 0.0
+            for d in range(D):
+                x = block[d]
+                for c in range(0, C2, 2):
+                    w0, w1 = weight[c], weight[c + 1]
+                    linear0, square0, linear1, square1 = 0.0, 0.0, 0.0, 0.0
                     for b in range(m):
-                        linear += w[b] * x[b]
-                        square += w[b] * x2[b]
-                    first[k, c, d] += linear
-                    second[k, c, d] += square
+                        square = x[b] * x[b]
+                        linear0 += w0[b] * x[b]
+                        square0 += w0[b] * square
+                        linear1 += w1[b] * x[b]
+                        square1 += w1[b] * square
+                    first[k, c, d] += linear0
+                    second[k, c, d] += square0
+                    first[k, c + 1, d] += linear1
+                    second[k, c + 1, d] += square1
+                for c in range(C2, C):
+                    w0 = weight[c]
+                    linear0, square0 = 0.0, 0.0
+                    for b in range(m):
+                        linear0 += w0[b] * x[b]
+                        square0 += w0[b] * (x[b] * x[b])
+                    first[k, c, d] += linear0
+                    second[k, c, d] += square0
 
 
 @_jit
