@@ -10,11 +10,11 @@ first and decides which to score fully from them and the cache alone.
 
 When the generations are over, a final sweep (``[search] final_sweep``) selects groups
 forward from the best candidate (:func:`forward_selection`), then scores every state count and
-topology of the best candidates of the generations' :data:`SWEPT_SUBSETS` best group subsets and
-of the forward selection's pick, and keeps the best of all. The engine proposes state counts only through its variation operators, so the
-generations alone leave neighbouring counts of the winning groups unscored, and a runner-up
-subset may beat the winner at a count the search never tried (docs/runs.md, "The final
-sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
+topology of the best candidates of the generations' :data:`SWEPT_SUBSETS` best group subsets
+and of the forward selection's pick, and keeps the best of all. The engine proposes state
+counts only through its variation operators, so the generations alone leave neighbouring
+counts of the winning groups unscored, and a runner-up subset may beat the winner at a count
+the search never tried (docs/runs.md, "The final sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
 run reopened with higher limits drops it and continues exactly as a run started with those
 limits would.
 """
