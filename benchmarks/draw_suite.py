@@ -98,7 +98,10 @@ def main(argv=None) -> int:
         shape = f"{spec.shape}-k{spec.states}"
         spec = replace(spec, name=f"{spec.name}-{shape}")
         blocks.append(to_toml(spec, int(rng.integers(1, 2**31))))
-    Path(args.out).write_text("\n".join(blocks))
+    try:
+        Path(args.out).write_text("\n".join(blocks))
+    except OSError as error:
+        parser.error(f"cannot write --out {args.out}: {error}")
     print(f"wrote {args.tasks} tasks to {args.out}", file=sys.stderr)
     return 0
 

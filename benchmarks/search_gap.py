@@ -20,11 +20,13 @@ import json
 import sys
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
 from bench_science import SUITE
 from evoskill.data.tasks import load_suite, make_task
+from evoskill.errors import EvoskillError
 from evoskill.fitness import Candidate, Settings, evaluate
 
 TOPOLOGIES = ("ergodic", "left-right", "symmetric")
@@ -52,13 +54,19 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}")
-    body = json.loads(open(args.results, encoding="utf-8").read())
-    suite = load_suite(args.suite)
-    rows = {row["task"]: row for row in body["tasks"]}
+    try:
+        body = json.loads(Path(args.results).read_text(encoding="utf-8"))
+        rows = {row["task"]: row for row in body["tasks"]}
+        options = body["options"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        parser.error(f"{args.results} is not a bench_science.py --out file: {error!r}")
+    try:
+        suite = load_suite(args.suite)
+    except EvoskillError as error:
+        parser.error(str(error))
     unknown = sorted(set(rows) - set(suite))
     if unknown:
         parser.error(f"{args.results}: task '{unknown[0]}' is not in {args.suite}")
-    options = body["options"]
     jobs = [(name, *suite[name], options["seed"], options.get("interleave", 1)) for name in rows]
     with ProcessPoolExecutor(args.workers) as pool:
         truths = {name: (fitness, topology) for name, fitness, topology in pool.map(truth_fitness, jobs)}

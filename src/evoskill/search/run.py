@@ -53,6 +53,12 @@ def sweep_around(tops: list[Candidate], codec: GenomeCodec) -> list[Candidate]:
             for top in tops for k in codec.options["n_states"] for t in codec.options["topology"]]
 
 
+def subset_key(candidate: Candidate) -> str:
+    """Key of the candidate's subset: its groups and every gene but the state count and the
+    topology, which the sweep varies."""
+    return replace(candidate, n_states=AUTO, topology="ergodic").key()
+
+
 def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
     """The best candidate of each of the ``n`` best group subsets among the successful ``scores``.
 
@@ -61,7 +67,7 @@ def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
     """
     leaders: dict[str, Score] = {}
     for score in sorted((s for s in scores if s.ok), key=lambda s: (-s.fitness, s.candidate.key())):
-        leaders.setdefault(replace(score.candidate, n_states=AUTO, topology="ergodic").key(), score)
+        leaders.setdefault(subset_key(score.candidate), score)
     return [score.candidate for score in list(leaders.values())[:n]]
 
 
@@ -94,10 +100,7 @@ def with_selection(leaders: list[Candidate], selected: Score | None) -> list[Can
     """The generations' subset leaders, and the forward selection's pick if its subset is not
     among them. The pick is added, never ranked in: a runner-up subset that the sweep lifts
     above every other may score below the pick before the sweep."""
-    if selected is None:
-        return leaders
-    subset = replace(selected.candidate, n_states=AUTO, topology="ergodic").key()
-    if any(replace(c, n_states=AUTO, topology="ergodic").key() == subset for c in leaders):
+    if selected is None or subset_key(selected.candidate) in map(subset_key, leaders):
         return leaders
     return leaders + [selected.candidate]
 
@@ -274,7 +277,7 @@ class Search:
             return [self.cache[c.key()][1].score for c in candidates]
 
         best = self.cache[state.best["key"]][1].score.candidate
-        leaders = subset_leaders(e.score for _, e in self.cache.values() if e.full)
+        leaders = self._leaders()
         selected = forward_selection(best, self.codec.space.groups, score)
         forward = len(fresh)
         score(sweep_around(with_selection(leaders, selected), self.codec))
@@ -285,12 +288,16 @@ class Search:
         self._save(signals, state.generation, fresh)
         self.console.sweep_finished(state)
 
+    def _leaders(self) -> list[Candidate]:
+        """The best candidates of the best group subsets of the full evaluations so far."""
+        return subset_leaders(evaluation.score for _, evaluation in self.cache.values() if evaluation.full)
+
     def _sweep_around(self) -> list[Candidate]:
-        """The final sweep's candidates for the best so far (none if the run does not sweep)."""
+        """The state-count sweep's candidates for the best so far, the forward selection's
+        pick aside (none if the run does not sweep): the progress line's plan."""
         if not self.spec.search.final_sweep or self.state.best is None:
             return []
-        full = [evaluation.score for _, evaluation in self.cache.values() if evaluation.full]
-        return sweep_around(subset_leaders(full), self.codec)
+        return sweep_around(self._leaders(), self.codec)
 
     def _unscored(self, candidates: list[Candidate]) -> list[Candidate]:
         """Those of ``candidates`` without a full evaluation in the cache."""
