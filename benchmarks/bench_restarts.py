@@ -1,15 +1,15 @@
 """How much the segmentation's fit depends on its start, and what several starts cost.
 
 For a few fixed candidates on the built-in data, every start setting (``[hmm] n_restarts /
-screen_iter / screen_keep``; 1/-/- is the default, RCA's prototypes alone) is evaluated under
-``--seeds`` run seeds. The run seed moves RCA's subsample and the k-means++ seeds, so the
+screen_iter / screen_keep``; 1/-/- is RCA's prototypes alone, the default before 0.16.0, and
+3/3/1 the default since) is evaluated under ``--seeds`` run seeds. The run seed moves RCA's subsample and the k-means++ seeds, so the
 spread over seeds is the spread a search sees between neighbouring candidates. Printed per
 candidate and setting: the fitness (mean, standard deviation, maximum), the decoded NMI
 against the reference labels and the final training log-likelihood, each as mean +- sd.
 
 Then the cost: the process time of evaluating a sample of Robonaut demo candidates (every
-state count, topology and a range of group subsets) with each setting, relative to the
-default, one thread, the settings run in turn ``--repeat`` times.
+state count, topology and a range of group subsets) with each setting, relative to one
+start, one thread, the settings run in turn ``--repeat`` times.
 
 Run: python benchmarks/bench_restarts.py [--seeds N] [--repeat N] [--out results.md]
 """
@@ -45,13 +45,15 @@ COST_CANDIDATES = [  # a spread of the demo's search space
 
 def label(starts) -> str:
     n, screen, keep = starts
-    return "1 (default)" if n == 1 else f"{n} / {screen} / {keep}"
+    text = "1" if n == 1 else f"{n} / {screen} / {keep}"
+    return f"{text} (default)" if with_starts(Settings(), starts).hmm == Settings().hmm else text
 
 
 def with_starts(settings: Settings, starts) -> Settings:
     n, screen, keep = starts
-    extra = {} if n == 1 else {"n_restarts": n, "screen_iter": screen, "screen_keep": keep}
-    return replace(settings, hmm={**settings.hmm, **extra})
+    if n == 1:
+        return replace(settings, hmm={**settings.hmm, "n_restarts": 1})
+    return replace(settings, hmm={**settings.hmm, "n_restarts": n, "screen_iter": screen, "screen_keep": keep})
 
 
 def spread(seeds: int) -> list[str]:
@@ -90,11 +92,11 @@ def cost(repeat: int) -> list[str]:
             for candidate in candidates:
                 evaluate(candidate, dataset, settings)
             seconds[starts] += time.process_time() - start
-    default = seconds[STARTS[0]]
+    one = seconds[STARTS[0]]
     lines = [f"Cost of {len(candidates)} Robonaut candidates, {repeat} rounds, one thread "
-             f"(default: {default / repeat:.1f} s a round):", "",
-             "| starts | time / default |", "|---|---|"]
-    lines += [f"| {label(s)} | {seconds[s] / default:.2f} |" for s in STARTS]
+             f"(one start: {one / repeat:.1f} s a round):", "",
+             "| starts | time / one start |", "|---|---|"]
+    lines += [f"| {label(s)} | {seconds[s] / one:.2f} |" for s in STARTS]
     print("\n".join(lines), flush=True)
     return lines
 

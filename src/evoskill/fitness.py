@@ -52,9 +52,10 @@ class Settings:
     preprocess: dict = field(default_factory=dict)  # overrides of the dataset's [preprocess]
     rca: dict = field(default_factory=lambda: {"max_clusters": 25, "max_samples": 3000})
     # The segmentation's HMM (covariance: the candidate's). EM stops on a relative gain below
-    # 1e-6. Robust fits are one search-file section away (docs/scorer.md): [hmm] n_restarts = 8,
-    # screen_iter = 10, screen_keep = 2.
-    hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3, "rtol": 1e-6})
+    # 1e-6. Three starts (RCA's prototypes and two k-means++ seeds), the best after 3
+    # iterations finished: one start often ends in a poor optimum (docs/scorer.md, 0.16.0).
+    hmm: dict = field(default_factory=lambda: {"max_iter": 50, "tol": 1e-3, "rtol": 1e-6,
+                                               "n_restarts": 3, "screen_iter": 3, "screen_keep": 1})
     level: float = 0.5  # QS indeterminacy: posterior below level ...
     margin: float = 0.1  # ... or within margin of the runner-up
     min_dwell_s: float = 0.5  # a run shorter than this (seconds) that returns is sporadic
@@ -147,9 +148,9 @@ class Degenerate(Exception):
 def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segmentation:
     """Preprocess, cluster with RCA, fit the HMM, decode.
 
-    The HMM's first start is RCA's prototypes; with ``[hmm] n_restarts`` > 1, k-means++ seeds
-    run beside it, screened after ``screen_iter`` iterations, and the best training
-    likelihood is kept: one start alone often ends in a poor local optimum.
+    The HMM's first start is RCA's prototypes; ``[hmm] n_restarts`` - 1 k-means++ seeds (two
+    by default) run beside it, screened after ``screen_iter`` iterations, and the best
+    training likelihood is kept: one start alone often ends in a poor local optimum.
     """
     seed = candidate_seed(settings.seed, candidate)
     cache = cache_for(dataset, settings.preprocess)
