@@ -51,7 +51,8 @@ def draw_spec(rng: np.random.Generator, name: str) -> TaskSpec:
             locations = int(rng.integers(2, 4))
         spec = TaskSpec(
             name=name, shape=shape, states=states, recordings=recordings, loops=loops,
-            informative=informative, one_group_suffices=bool(informative < 2 or rng.random() < 0.7),
+            informative=informative,
+            one_group_suffices=bool(informative < 2 or rng.random() < 0.7 or states < 3),
             redundant=redundant, mirror=bool(redundant and rng.random() < 0.5),
             distractors=distractors, channels=CHANNELS[rng.integers(len(CHANNELS))],
             noise=float(rng.choice(NOISE)), locations=locations,

@@ -170,7 +170,7 @@ def test_a_drawn_held_out_suite_loads_is_reproducible_and_spans_the_ranges(tmp_p
     draw_suite = importlib.util.module_from_spec(module)
     module.loader.exec_module(draw_suite)
     first, second, other = tmp_path / "a.toml", tmp_path / "b.toml", tmp_path / "c.toml"
-    for path, seed in ((first, 5), (second, 5), (other, 6)):
+    for path, seed in ((first, 4), (second, 4), (other, 6)):  # seed 4 once drew a spec that cannot build
         assert draw_suite.main(["--seed", str(seed), "--tasks", "40", "--out", str(path)]) == 0
     assert first.read_text() == second.read_text() != other.read_text()
     suite = load_suite(first)
@@ -181,6 +181,8 @@ def test_a_drawn_held_out_suite_loads_is_reproducible_and_spans_the_ranges(tmp_p
     assert all(s.samples >= draw_suite.MIN_SAMPLES_PER_SEGMENT * s.max_segments() for s in specs)
     assert any(s.redundant for s in specs) and any(s.recordings <= 3 for s in specs)
     assert len({seed for _, seed in suite.values()}) == len(suite)
+    for spec, task_seed in suite.values():  # every drawn spec builds
+        make_task(spec, task_seed)
 
 
 def test_bad_specs_and_suites_get_one_line_errors(tmp_path):
@@ -192,6 +194,8 @@ def test_bad_specs_and_suites_get_one_line_errors(tmp_path):
         spec_from_dict({"distractors": ["nosie"]})
     with pytest.raises(DatasetError, match="unknown key 'state'; did you mean 'states'"):
         spec_from_dict({"state": 4})
+    with pytest.raises(DatasetError, match="one_group_suffices = false needs at least 3 states"):
+        spec_from_dict({"states": 2, "informative": 2, "one_group_suffices": False})
     with pytest.raises(DatasetError, match="fewer than 10 samples per segment"):
         spec_from_dict({"shape": "cycle", "states": 10, "loops": [5, 10], "samples": 300})
     suite = tmp_path / "suite.toml"

@@ -107,6 +107,9 @@ class TaskSpec:
                 )
         if not self.one_group_suffices and self.informative < 2:
             raise DatasetError(f"{where}: one_group_suffices = false needs at least 2 informative groups")
+        if not self.one_group_suffices and self.states < 3:
+            raise DatasetError(f"{where}: one_group_suffices = false needs at least 3 states (with 2, a group "
+                               "that confuses some states confuses both)")
         if self.samples / self.max_segments() < MIN_SEGMENT_SAMPLES:
             raise DatasetError(
                 f"{where}: {self.samples} samples for up to {self.max_segments()} segments leaves fewer than "
