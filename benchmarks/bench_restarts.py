@@ -4,9 +4,9 @@ For a few fixed candidates on the built-in data, every start setting (``[hmm] n_
 screen_iter / screen_keep``; 1/-/- is RCA's prototypes alone, the default before 0.16.0, and
 3/3/1 the default since) is evaluated under ``--seeds`` run seeds. The run seed moves RCA's
 subsample and the k-means++ seeds, so the spread over seeds is the spread a search sees
-between neighbouring candidates. Printed per
-candidate and setting: the fitness (mean, standard deviation, maximum), the decoded NMI
-against the reference labels and the final training log-likelihood, each as mean +- sd.
+between neighbouring candidates. Printed per candidate and setting: the fitness (mean,
+standard deviation, maximum), the decoded NMI against the reference labels and the final
+training log-likelihood, each as mean +- sd.
 
 Then the cost: the process time of evaluating a sample of Robonaut demo candidates (every
 state count, topology and a range of group subsets) with each setting, relative to one

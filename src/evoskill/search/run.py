@@ -14,9 +14,9 @@ topology of the best candidates of the generations' :data:`SWEPT_SUBSETS` best g
 and of the forward selection's pick, and keeps the best of all. The engine proposes state
 counts only through its variation operators, so the generations alone leave neighbouring
 counts of the winning groups unscored, and a runner-up subset may beat the winner at a count
-the search never tried (docs/runs.md, "The final sweep"). The sweep is recorded in the checkpoint beside what it replaced, so a finished
-run reopened with higher limits drops it and continues exactly as a run started with those
-limits would.
+the search never tried (docs/runs.md, "The final sweep"). The sweep is recorded in the
+checkpoint beside what it replaced, so a finished run reopened with higher limits drops it and
+continues exactly as a run started with those limits would.
 """
 
 from __future__ import annotations
