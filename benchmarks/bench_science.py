@@ -37,7 +37,7 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.errors import EvoskillError
-from evoskill.fitness import Settings, min_dwell_samples, segment, state_moments, transits
+from evoskill.fitness import Settings, coherent_groups, min_dwell_samples, segment, state_moments, transits
 from evoskill.qs import split
 from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
@@ -76,7 +76,8 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
 
         if sweep and any(s.ok for s in cache.values()):
             leaders = subset_leaders(cache.values())
-            selected = forward_selection(_best(cache).candidate, tuple(dataset.group_names), score)
+            selected = forward_selection(_best(cache).candidate, tuple(dataset.group_names), score,
+                                         lambda c: coherent_groups(c, dataset, settings))
             score(sweep_around(with_selection(leaders, selected), codec))
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
 

@@ -6,7 +6,7 @@ from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
 from evoskill import qs
-from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_seed, distinctness, evaluate,
+from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_seed, coherent_groups, distinctness, evaluate,
                              gaussian_loglik, heldout_gain, state_moments, structure_states, transits)
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
@@ -153,6 +153,18 @@ def test_reference_groups_limit_what_the_selection_is_weighed_against(small_robo
     only_shoulder = evaluate(candidate, small_robonaut, Settings(reference_groups=("SF", "SM")))
     # Left-out T is explained by the states and lowers the coherence; without T to weigh, it is high.
     assert only_shoulder.metrics["selection_coherence"] > everything.metrics["selection_coherence"]
+
+
+def test_the_coherent_groups_of_one_informative_group_are_all_of_them(small_robonaut):
+    # the clusters of SF alone explain SM and T nearly as well: the selection of highest
+    # coherence under them is the skill's three groups; AF's own regimes stay alone
+    settings = Settings()
+    for group in INFORMATIVE:
+        assert coherent_groups(Candidate((group,), 4), small_robonaut, settings) == INFORMATIVE
+    assert coherent_groups(Candidate(("AF",), 4), small_robonaut, settings) == ("AF",)
+    informative = evaluate(Candidate(INFORMATIVE, 6, "ergodic"), small_robonaut, settings)
+    alone = evaluate(Candidate(("SF",), 6, "ergodic"), small_robonaut, settings)
+    assert informative.metrics["selection_coherence"] > alone.metrics["selection_coherence"]
 
 
 def test_several_starts_find_a_better_segmentation_than_one(wiping):

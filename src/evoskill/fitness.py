@@ -157,9 +157,7 @@ def segment(candidate: Candidate, dataset: Dataset, settings: Settings) -> Segme
     features, pipeline = cache.features(candidate.groups)
     if not np.any(features.X.std(axis=0) > 0):
         raise Degenerate("the features are constant")
-    key = ("rca", settings.seed, candidate.groups, candidate.drop_threshold, candidate.drop_mode,
-           json.dumps(settings.rca, sort_keys=True))  # what fit_rca reads, seed included
-    rca = cache.derived(key, lambda: _slim(fit_rca(candidate, features.X, settings)))
+    rca = _clustering(candidate, features, cache, settings)
     n_states = rca.n_clusters_ if candidate.n_states == AUTO else int(candidate.n_states)
     n_states = min(int(n_states), settings.max_states)
     if n_states < 2:
@@ -180,6 +178,13 @@ def fit_rca(candidate: Candidate, X: np.ndarray, settings: Settings) -> RCA:
         random_state=clustering_seed(settings.seed, candidate),
         **settings.rca,
     ).fit(X)
+
+
+def _clustering(candidate: Candidate, features: Features, cache, settings: Settings) -> RCA:
+    """The candidate's RCA, fitted once per worker for its groups and drop rule (the cache's)."""
+    key = ("rca", settings.seed, candidate.groups, candidate.drop_threshold, candidate.drop_mode,
+           json.dumps(settings.rca, sort_keys=True))  # what fit_rca reads, seed included
+    return cache.derived(key, lambda: _slim(fit_rca(candidate, features.X, settings)))
 
 
 def _slim(rca: RCA) -> RCA:
@@ -274,6 +279,28 @@ def selection_gains(rca: RCA, features: Features, candidate: Candidate, dataset:
     (docs/scorer.md).
     """
     return reference_gains(rca.predict(features.X), candidate, dataset, settings)
+
+
+def coherent_groups(candidate: Candidate, dataset: Dataset, settings: Settings) -> tuple[str, ...]:
+    """The selection that the candidate's RCA clusters explain: every reference group whose
+    gain (:func:`selection_gains`) is at least half the best one's, in the reference order.
+
+    Under those clusters it is the selection of highest coherence: a group counts for the
+    coherence as ``r`` when selected and as ``1 - r`` when left out, so it belongs in exactly
+    when ``r >= 1/2``. Where a skill shows in several groups, or in copies of one sensor, every
+    selection short of all of them is charged for the groups it leaves out, and the final
+    sweep reaches them in one step from any one of them (docs/runs.md, "The final sweep").
+    Constant features give the candidate's own groups.
+    """
+    cache = cache_for(dataset, settings.preprocess)
+    features, _ = cache.features(candidate.groups)
+    if not np.any(features.X.std(axis=0) > 0):
+        return candidate.groups
+    gains = selection_gains(_clustering(candidate, features, cache, settings), features, candidate, dataset, settings)
+    best = max(gains.values())
+    if not best > 0:
+        return candidate.groups
+    return tuple(name for name, gain in gains.items() if gain >= best / 2)
 
 
 def reference_gains(states: np.ndarray, candidate: Candidate, dataset: Dataset, settings: Settings) -> dict[str, float]:

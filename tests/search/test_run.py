@@ -4,6 +4,7 @@ import csv
 import json
 import shutil
 import signal
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -11,12 +12,13 @@ from search_helpers import GROUPS, outcome, read_csv, write_search
 
 from evoskill.candidate import Candidate
 from evoskill.cli import main
-from evoskill.fitness import DEFAULT_WEIGHTS, Score
+from evoskill.fitness import DEFAULT_WEIGHTS, Score, coherent_groups
 from evoskill.search import parallel
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.run import (
     SWEPT_SUBSETS, Search, forward_selection, subset_leaders, sweep_around, with_selection,
 )
+from evoskill.search.config import load_search
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
@@ -87,7 +89,17 @@ def test_a_run_writes_the_documented_folder(folder, reference):
         return [Score(c, float(r["fitness"]), {}, 0, 0, 0.0, r["failure"] or None) for c, r in zip(candidates, rows)]
 
     template = Candidate(("SF",), int(best_genes.split("|")[0].split("=")[1]), best_genes.split("|")[1].split("=")[1])
-    selected = forward_selection(template, GROUPS, score)
+    spec, dataset = load_search(folder / "small.toml")
+    best_candidate = replace(template, groups=tuple(generations[-1]["best_key"].split("|")[0].split("+")))
+    coherent = []
+
+    def explained(candidate):
+        coherent.append(coherent_groups(candidate, dataset, spec.settings()))
+        return coherent[-1]
+
+    # the first round: every group alone, and the groups their clusters (and the best's) explain
+    selected = forward_selection(best_candidate, GROUPS, score, explained)
+    assert len(coherent) == len(GROUPS) + 1 and ("SF", "SM", "T") in coherent
     assert {f"{g}|{best_genes}" for g in GROUPS} <= set(forward)
     ranked = sorted((e for e in evaluations if not e["failure"]), key=lambda e: (-float(e["fitness"]), e["key"]))
     subsets = list(dict.fromkeys(e["groups"] for e in ranked))[:SWEPT_SUBSETS]
@@ -147,6 +159,33 @@ def test_forward_selection_adds_the_best_group_while_a_round_improves():
     assert rounds == [[("A",), ("B",), ("C",), ("D",)], [("A", "D"), ("B", "D"), ("C", "D")],
                       [("A", "B", "D"), ("A", "C", "D")]]
     assert forward_selection(template, ("C",), score) is None  # every candidate failed
+
+
+def test_forward_selection_starts_from_the_selections_single_groups_explain_too():
+    # the skill shows in A, B and C together: each alone, or any two, are charged for what they
+    # leave out and score below the distractor D, so no one-group step reaches all three
+    fitness = {("A",): 0.60, ("B",): 0.58, ("C",): 0.57, ("D",): 0.85, ("A", "D"): 0.70,
+               ("B", "D"): 0.69, ("C", "D"): 0.68, ("A", "B", "C"): 0.95,
+               ("A", "B", "C", "D"): 0.80}
+    explained = {("A",): ("C", "A", "B"), ("B",): ("A", "B", "C"), ("C",): ("A", "C", "B"), ("D",): ("D",)}
+    rounds, asked = [], []
+
+    def score(candidates):
+        rounds.append([c.groups for c in candidates])
+        return [Score(c, fitness[c.groups], {}, 3, 5, 0.0) for c in candidates]
+
+    def coherent(candidate):
+        asked.append(candidate.groups)
+        return explained[candidate.groups]
+
+    template = Candidate(("D",), 4, "left-right")
+    assert forward_selection(template, ("A", "B", "C", "D"), score).candidate.groups == ("D",)
+    rounds.clear()
+    best = forward_selection(template, ("A", "B", "C", "D"), score, coherent)
+    assert best.candidate == Candidate(("A", "B", "C"), 4, "left-right")
+    # the template first, then every group alone; each selection scored once, in group order
+    assert asked == [("D",), ("A",), ("B",), ("C",), ("D",)]
+    assert rounds == [[("A",), ("B",), ("C",), ("D",), ("A", "B", "C")], [("A", "B", "C", "D")]]
 
 
 def test_the_forward_selections_pick_joins_the_swept_subsets_without_displacing_one():

@@ -9,7 +9,8 @@ pruning search (evoskill.search.fidelity) scores each generation's new candidate
 first and decides which to score fully from them and the cache alone.
 
 When the generations are over, a final sweep (``[search] final_sweep``) selects groups
-forward from the best candidate (:func:`forward_selection`), then scores every state count and
+forward from the best candidate and from the selections that single groups' clusters explain
+(:func:`forward_selection`), then scores every state count and
 topology of the best candidates of the generations' :data:`SWEPT_SUBSETS` best group subsets
 and of the forward selection's pick, and keeps the best of all. The engine proposes state
 counts only through its variation operators, so the generations alone leave neighbouring
@@ -30,7 +31,7 @@ import numpy as np
 from evoskill import __version__
 from evoskill.candidate import AUTO, Candidate
 from evoskill.data import Dataset
-from evoskill.fitness import Score
+from evoskill.fitness import Score, coherent_groups
 from evoskill.search.algorithms import ALGORITHMS
 from evoskill.search.config import SearchOptions, SearchSpec
 from evoskill.search.engine import Engine
@@ -71,7 +72,7 @@ def subset_leaders(scores, n: int = SWEPT_SUBSETS) -> list[Candidate]:
     return [score.candidate for score in list(leaders.values())[:n]]
 
 
-def forward_selection(template: Candidate, groups: tuple[str, ...], score) -> Score | None:
+def forward_selection(template: Candidate, groups: tuple[str, ...], score, coherent=None) -> Score | None:
     """Greedy forward selection of groups (Kohavi and John 1997, "Wrappers for feature subset
     selection"): every group alone, then the best selection with each other group added, while
     the best of a round beats the round before. Every other gene is the template's.
@@ -79,20 +80,32 @@ def forward_selection(template: Candidate, groups: tuple[str, ...], score) -> Sc
     A GA samples few small subsets among many groups, and the fitness of a subset is not
     monotone in its groups: a few distractors together may outscore some of them with the
     informative group, so no one-group step leads from such a pick to the informative group
-    alone. ``score`` maps a list of candidates to their scores (cached by the caller). Returns
-    the best score found (ties to the smaller key), None if every candidate failed.
+    alone. Nor can one-group steps reach a skill that shows in several groups or in copies of
+    one sensor: every selection short of all of them is charged for the groups it leaves out,
+    and scores below a distractor alone. So the first round also scores ``coherent(c)`` of the
+    template and of every group alone, the selection their clusters explain
+    (evoskill.fitness.coherent_groups), where given. ``score`` maps a list of candidates to
+    their scores (cached by the caller). Returns the best score found (ties to the smaller
+    key), None if every candidate failed.
     """
-    selected, current = (), None
-    while len(selected) < len(groups):
-        trials = [replace(template, groups=tuple(g for g in groups if g in selected or g == new))
-                  for new in groups if new not in selected]
-        scores = [s for s in score(trials) if s.ok]
+    singles = [replace(template, groups=(g,)) for g in groups]
+    first = [s.groups for s in singles]
+    if coherent is not None:
+        for candidate in [template, *singles]:
+            explained = set(coherent(candidate))
+            first.append(tuple(g for g in groups if g in explained))
+    trials = list(dict.fromkeys(t for t in first if t))
+    current = None
+    while trials:
+        scores = [s for s in score([replace(template, groups=t) for t in trials]) if s.ok]
         if not scores:
             break
         top = min(scores, key=lambda s: (-s.fitness, s.candidate.key()))
         if current is not None and top.fitness <= current.fitness:
             break
-        selected, current = top.candidate.groups, top
+        current = top
+        selected = top.candidate.groups
+        trials = [tuple(g for g in groups if g in selected or g == new) for new in groups if new not in selected]
     return current
 
 
@@ -278,7 +291,9 @@ class Search:
 
         best = self.cache[state.best["key"]][1].score.candidate
         leaders = self._leaders()
-        selected = forward_selection(best, self.codec.space.groups, score)
+        settings = self.spec.settings()
+        selected = forward_selection(best, self.codec.space.groups, score,
+                                     lambda c: coherent_groups(c, self.dataset, settings))
         forward = len(fresh)
         score(sweep_around(with_selection(leaders, selected), self.codec))
         state.sweep = {
