@@ -14,11 +14,11 @@ from evoskill.candidate import Candidate
 from evoskill.cli import main
 from evoskill.fitness import DEFAULT_WEIGHTS, Score, coherent_groups
 from evoskill.search import parallel
+from evoskill.search.config import load_search
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.run import (
     SWEPT_SUBSETS, Search, forward_selection, subset_leaders, sweep_around, with_selection,
 )
-from evoskill.search.config import load_search
 from evoskill.search.signals import Stopped
 from evoskill.search.store import EVALUATION_COLUMNS, GENERATION_COLUMNS, RunFolder
 
