@@ -88,13 +88,11 @@ def forward_selection(template: Candidate, groups: tuple[str, ...], score, coher
     their scores (cached by the caller). Returns the best score found (ties to the smaller
     key), None if every candidate failed.
     """
-    singles = [replace(template, groups=(g,)) for g in groups]
-    first = [s.groups for s in singles]
-    if coherent is not None:
-        for candidate in [template, *singles]:
-            explained = set(coherent(candidate))
-            first.append(tuple(g for g in groups if g in explained))
-    trials = list(dict.fromkeys(t for t in first if t))
+    singles = [(g,) for g in groups]
+    starts = [template, *(replace(template, groups=t) for t in singles)] if coherent else []
+    explained = [set(coherent(c)) for c in starts]
+    trials = list(dict.fromkeys([*singles, *(tuple(g for g in groups if g in e) for e in explained)]))
+    trials = [t for t in trials if t]
     current = None
     while trials:
         scores = [s for s in score([replace(template, groups=t) for t in trials]) if s.ok]
