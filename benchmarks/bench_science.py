@@ -37,13 +37,13 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from evoskill.data.tasks import load_suite, make_task
 from evoskill.errors import EvoskillError
-from evoskill.fitness import Settings, coherent_groups, min_dwell_samples, segment, state_moments, transits
+from evoskill.fitness import Settings, min_dwell_samples, segment, state_moments, transits
 from evoskill.qs import split
 from evoskill.preprocess import Preprocessor
 from evoskill.search.ga import GeneticAlgorithm
 from evoskill.search.genome import GenomeCodec, GenomeSpace
 from evoskill.search.parallel import Evaluator
-from evoskill.search.run import forward_selection, subset_leaders, sweep_around, with_selection
+from evoskill.search.run import final_sweep, subset_leaders
 
 SUITE = Path(__file__).with_name("suite.toml")
 STATES = (2, 12)
@@ -75,10 +75,7 @@ def ga_search(dataset, settings: Settings, population: int, generations: int, se
             return [cache[c.key()] for c in candidates]
 
         if sweep and any(s.ok for s in cache.values()):
-            leaders = subset_leaders(cache.values())
-            selected = forward_selection(_best(cache).candidate, tuple(dataset.group_names), score,
-                                         lambda c: coherent_groups(c, dataset, settings))
-            score(sweep_around(with_selection(leaders, selected), codec))
+            final_sweep(_best(cache).candidate, subset_leaders(cache.values()), codec, score, dataset, settings)
     return (_best(cache) if any(s.ok for s in cache.values()) else None), len(cache)
 
 

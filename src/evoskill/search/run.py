@@ -31,7 +31,7 @@ import numpy as np
 from evoskill import __version__
 from evoskill.candidate import AUTO, Candidate
 from evoskill.data import Dataset
-from evoskill.fitness import Score, coherent_groups
+from evoskill.fitness import Score, Settings, coherent_groups
 from evoskill.search.algorithms import ALGORITHMS
 from evoskill.search.config import SearchOptions, SearchSpec
 from evoskill.search.engine import Engine
@@ -114,6 +114,22 @@ def with_selection(leaders: list[Candidate], selected: Score | None) -> list[Can
     if selected is None or subset_key(selected.candidate) in map(subset_key, leaders):
         return leaders
     return leaders + [selected.candidate]
+
+
+def final_sweep(best: Candidate, leaders: list[Candidate], codec: GenomeCodec, score, dataset: Dataset,
+                settings: Settings, forward_done=lambda: None) -> None:
+    """The final sweep: the forward selection of groups from ``best`` (its first round also
+    from the coherent selections, :func:`evoskill.fitness.coherent_groups`), then every state
+    count x topology of the ``leaders`` (:func:`subset_leaders`) and of the selection's pick.
+
+    ``score`` maps a list of candidates to their scores (cached by the caller); the best of
+    everything it scored is the caller's to keep. ``forward_done()`` is called between the two
+    stages.
+    """
+    selected = forward_selection(best, codec.space.groups, score,
+                                 lambda c: coherent_groups(c, dataset, settings))
+    forward_done()
+    score(sweep_around(with_selection(leaders, selected), codec))
 
 
 def make_engine(spec: SearchSpec, codec: GenomeCodec) -> Engine:
@@ -287,15 +303,11 @@ class Search:
             self._update_best([e.score for e in evaluations])
             return [self.cache[c.key()][1].score for c in candidates]
 
-        best = self.cache[state.best["key"]][1].score.candidate
-        leaders = self._leaders()
-        settings = self.spec.settings()
-        selected = forward_selection(best, self.codec.space.groups, score,
-                                     lambda c: coherent_groups(c, self.dataset, settings))
-        forward = len(fresh)
-        score(sweep_around(with_selection(leaders, selected), self.codec))
+        forward = []
+        final_sweep(self.cache[state.best["key"]][1].score.candidate, self._leaders(), self.codec, score,
+                    self.dataset, self.spec.settings(), lambda: forward.append(len(fresh)))
         state.sweep = {
-            "evaluations": len(fresh), "cache_hits": asked - len(fresh), "forward_evaluations": forward,
+            "evaluations": len(fresh), "cache_hits": asked - len(fresh), "forward_evaluations": forward[0],
             "seconds": round(time.perf_counter() - start, 3), **before,
         }
         self._save(signals, state.generation, fresh)
