@@ -206,11 +206,32 @@ def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology):
     results = []
     for fixed in (5, 0):
         gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, 5, 5)), np.empty((2, 3))
+        scratch = np.empty(_compiled.lane_scratch_size(60, 5))
         _compiled._compile(fixed).lanes(log_b, startprob, transmat, lengths, chain, True,
-                                        gamma, xi_sum, loglik)
+                                        gamma, xi_sum, loglik, scratch)
         results.append((gamma, xi_sum, loglik))
     for unrolled, generic in zip(*results):
         np.testing.assert_array_equal(generic, unrolled)
+
+
+@pytest.mark.parametrize("posteriors", [True, False])
+def test_the_recursions_read_nothing_from_their_scratch_before_writing_it(posteriors):
+    # the scratch is reused between calls (a workspace's): what a call leaves in it, here
+    # NaN, must not reach the next call's results
+    from evoskill.hmm import _compiled
+
+    log_b, startprob, transmat, lengths = random_lanes(2, 2, S=3, T=60, H=4, underflow=True)
+    log_b[:, 1, 2] -= 800.0  # a lane recomputed in log space, which uses more of the scratch
+    results = []
+    for fill in (0.0, np.nan):
+        gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, 4, 4)), np.empty((2, 3))
+        scratch = np.full(_compiled.lane_scratch_size(60, 4), fill)
+        _compiled.specialised(4).lanes(log_b, startprob, transmat, lengths, False, posteriors,
+                                       gamma, xi_sum, loglik, scratch)
+        results.append((gamma, xi_sum, loglik) if posteriors else (loglik,))
+    assert np.isfinite(results[0][-1]).all()
+    for fresh, reused in zip(*results):
+        np.testing.assert_array_equal(reused, fresh)
 
 
 def test_the_compiled_exp_is_within_one_ulp_of_numpy():
@@ -340,7 +361,7 @@ def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
     for chain in (False, True):
         gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
         _compiled.specialised(H).lanes(log_b, startprob, transmat, lengths, chain, True,
-                                       gamma, xi_sum, loglik)
+                                       gamma, xi_sum, loglik, np.empty(_compiled.lane_scratch_size(80, H)))
         results.append((gamma, xi_sum, loglik))
     (dense_gamma, dense_xi, dense_loglik), (chain_gamma, chain_xi, chain_loglik) = results
     np.testing.assert_array_equal(chain_loglik, dense_loglik)

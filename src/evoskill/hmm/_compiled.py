@@ -401,11 +401,22 @@ def _chain_backward(b, a, n, alpha, carried, gamma, counts):
     return True
 
 
+def lane_scratch_size(Tp, H):
+    """Values of the scratch of :func:`_lane_scratch` for lanes of up to Tp steps."""
+    return 5 * Tp * H + Tp
+
+
 @_jit
-def _lane_scratch(Tp, H):
-    """Scratch of one lane's recursions: emissions, the exp's scale, forward variables, log
-    emissions (for the log-space fallback) and the carried masses."""
-    return np.empty((Tp, H)), np.empty(Tp * H), np.empty((Tp, H)), np.empty((Tp, H)), np.empty(Tp)
+def _lane_scratch(scratch, Tp, H):
+    """One lane's scratch, as views of ``scratch`` (lane_scratch_size values): emissions, the
+    exp's scale, forward variables, log emissions (for the log-space fallback), the carried
+    masses and the posteriors of a backward pass run as a check only (strided like a lane of
+    gamma, so that both have one type)."""
+    size = Tp * H
+    return (scratch[:size].reshape((Tp, H)), scratch[size:2 * size],
+            scratch[2 * size:3 * size].reshape((Tp, H)), scratch[3 * size:4 * size].reshape((Tp, H)),
+            scratch[4 * size:4 * size + Tp],
+            scratch[4 * size + Tp:5 * size + Tp].reshape((Tp, 1, 1, H))[:, 0, 0])
 
 
 Specialised = collections.namedtuple("Specialised", "shift_emissions lanes")
@@ -439,7 +450,7 @@ def _compile(fixed):
     """
 
     @_jit
-    def lanes(log_b, startprob, transmat, lengths, chain, posteriors, gamma, xi_sum, loglik):
+    def lanes(log_b, startprob, transmat, lengths, chain, posteriors, gamma, xi_sum, loglik, scratch):
         """The log-likelihood (K, S) of every lane into ``loglik`` and, if ``posteriors``, the
         posteriors; see :func:`evoskill.hmm.kernels.forward_backward`.
 
@@ -450,12 +461,17 @@ def _compile(fixed):
         negligible whatever the backward variables (LOG_SAFE_MARGIN) gets the backward pass as
         a check only (and is recomputed in log space if that finds a possible loss,
         PRECISION_LIMIT).  ``lengths`` (S,) are the true sequence lengths.
+
+        ``scratch`` holds lane_scratch_size(Tp, H) values, from the caller's workspace:
+        arrays of a long lane's size allocated in here may come back as untouched pages on
+        every call, depending on the process's allocation history. In a fresh process, a lane
+        of 21,000 steps took 120-150 ns per step so, against 48 with the scratch passed in
+        (measured).
         """
         Tp, K, S, H = log_b.shape
         H = fixed if fixed else H
-        b, scale, alpha, lane_log_b, carried = _lane_scratch(Tp, H)
+        b, scale, alpha, lane_log_b, carried, check_gamma = _lane_scratch(scratch, Tp, H)
         counts = np.empty((H, H))
-        check_gamma = np.empty((Tp, 1, 1, H))[:, 0, 0]  # strided like a lane of gamma
         if posteriors:
             xi_sum[:] = 0.0
         for k in range(K):

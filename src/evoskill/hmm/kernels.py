@@ -170,7 +170,8 @@ def loglikelihood(log_b, startprob, transmat, lengths):
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         chain = is_chain(transmat)
         fast.specialised(log_b.shape[-1], chain).lanes(log_b, startprob, transmat, lengths, chain,
-                                                       False, _NO_GAMMA, _NO_XI, loglik)
+                                                       False, _NO_GAMMA, _NO_XI, loglik,
+                                                       _lane_scratch(Workspace(), log_b.shape, fast))
         return loglik
     b = np.exp(log_b)
     loglik, failed = _recurse(np.empty_like(b), np.empty_like(b), log_b[0], b, startprob,
@@ -242,7 +243,7 @@ def forward_backward(log_b, startprob, transmat, lengths, workspace=None):
         log_b, startprob, transmat, lengths = _contiguous(log_b, startprob, transmat, lengths)
         chain = is_chain(transmat)
         fast.specialised(H, chain).lanes(log_b, startprob, transmat, lengths, chain, True,
-                                         gamma, xi_sum, loglik)
+                                         gamma, xi_sum, loglik, _lane_scratch(space, log_b.shape, fast))
         return Posteriors(loglik, gamma, xi_sum)
     valid_pair = np.arange(Tp - 1)[:, None] < (np.asarray(lengths)[None, :] - 1)
     # One loop runs both recursions (Rabiner eqs. 20, 25), side by side in the last axis:
@@ -325,6 +326,11 @@ def viterbi(log_b, startprob, transmat, lengths):
             state = np.where(last > t, backpointer[t + 1, lanes, paths[t + 1]], state)
         paths[t] = state
     return final.max(axis=1), paths
+
+
+def _lane_scratch(workspace, shape, fast):
+    """The compiled recursions' scratch for emissions log_b of ``shape`` (Tp, K, S, H)."""
+    return workspace.array("lanes", (fast.lane_scratch_size(shape[0], shape[-1]),))
 
 
 def _contiguous(log_b, startprob, transmat, lengths):
