@@ -170,24 +170,27 @@ def test_a_fit_its_scores_and_decoding_compile_one_kernel_per_state_count():
     """Forward-backward and the log-likelihood share one compiled kernel per H (numba compiles
     each signature anew, about 4 s): fitting, scoring and decoding must all call it with the
     same argument types. Chains, and more than UNROLLED_UP_TO positions, share one kernel; the
-    diagonal emissions and moments one kernel each for every H."""
+    diagonal and the full emissions and moments one kernel each for every H."""
     from evoskill.hmm import _compiled
 
     X = np.random.default_rng(0).normal(size=(60, 2))
-    for topology, n_states, covariance in (("ergodic", 3, "diag"), ("left-right", 3, "diag"),
-                                           ("symmetric", 7, "spherical"), ("ergodic", 3, "full")):
-        model = GaussianHMM(n_states, topology=topology, covariance=covariance, max_iter=3,
-                            random_state=0).fit(X, [40, 20])
+    for topology, n_states, covariance, n_mix in (("ergodic", 3, "diag", 1), ("left-right", 3, "diag", 1),
+                                                  ("symmetric", 7, "spherical", 1), ("ergodic", 3, "full", 1),
+                                                  ("ergodic", 3, "diag", 2)):
+        model = GaussianHMM(n_states, topology=topology, covariance=covariance, n_mix=n_mix,
+                            max_iter=3, random_state=0).fit(X, [40, 20])
         model.score(X, [40, 20])
         model.predict(X, [40, 20])
     assert _compiled.specialised(3, chain=True) is _compiled.specialised(13) is _compiled._compile(0)
     assert len(_compiled.specialised(3).lanes.signatures) == 1
-    assert len(_compiled.specialised(3).shift_emissions.signatures) == 1  # the full model's
+    assert len(_compiled.specialised(3).shift_emissions.signatures) == 1  # the mixture's
     assert len(_compiled._compile(0).lanes.signatures) == 1  # the left-right fit and the symmetric
-    assert len(_compiled._compile(0).shift_emissions.signatures) <= 1  # share it (diagonal
-    # models do not call it; other tests may have)
+    assert len(_compiled._compile(0).shift_emissions.signatures) <= 1  # share it (single
+    # Gaussians do not call it; other tests may have)
     assert len(_compiled.diagonal_emissions.signatures) == 1
     assert len(_compiled.diagonal_moments.signatures) == 1
+    assert len(_compiled.full_emissions.signatures) == 1
+    assert len(_compiled.full_moments.signatures) == 1
     # a chain of positions that no dense model has compiles no kernel of its own
     before = len(_compiled._compile(11).shift_emissions.signatures) + len(_compiled._compile(11).lanes.signatures)
     X = np.random.default_rng(1).normal(size=(120, 2))
@@ -370,25 +373,31 @@ def test_the_chain_kernel_equals_the_dense_one(topology, underflow):
     assert np.all(chain_xi[transmat == 0] == 0)
 
 
-@pytest.mark.parametrize("covariance", ["diag", "spherical"])
+@pytest.mark.parametrize("covariance, D", [("diag", 4), ("spherical", 4), ("full", 5), ("full", 18)])
 @pytest.mark.parametrize("topology", ["ergodic", "symmetric"])
-def test_diagonal_emissions_and_moments_from_the_samples_agree(covariance, topology):
-    """The compiled diagonal kernels read the samples themselves; the numpy path goes through
-    the design's products. Two restarts, sequences of unequal lengths (padding), and for the
-    symmetric chain hidden positions that share an emission state."""
+def test_emissions_and_moments_from_the_samples_agree(covariance, D, topology):
+    """The compiled kernels read the samples themselves; the numpy path goes through the
+    design's products (for full covariances of more than 16 features, a whitening product and
+    one symmetric product per component). Two restarts, sequences of unequal lengths
+    (padding), and for the symmetric chain hidden positions that share an emission state."""
     from evoskill.hmm import em
+    from evoskill.hmm.emissions import design_products
     from evoskill.hmm.sequences import make_grid
 
     rng = np.random.default_rng(3)
     lengths = np.array([70, 130, 1, 128, 65])  # compiled blocks of 64 steps: partial, whole
-    X = rng.normal(size=(lengths.sum(), 4)) * [1.0, 3.0, 0.5, 2.0]
+    X = rng.normal(size=(lengths.sum(), D)) * rng.uniform(0.5, 3.0, size=D)
     shape = make_topology(topology, 3)
     K, H, C = 2, shape.n_hidden, shape.n_emission
-    grid = make_grid(X, lengths, X.mean(axis=0))
-    variances = rng.uniform(0.5, 2.0, size=(K, C, 4) if covariance == "diag" else (K, C))
+    grid = make_grid(X, lengths, X.mean(axis=0), products=design_products(covariance, D))
+    if covariance == "full":
+        factors = rng.normal(size=(K, C, D, D))
+        covars = factors @ np.swapaxes(factors, -1, -2) / D + 0.5 * np.eye(D)
+    else:
+        covars = rng.uniform(0.5, 2.0, size=(K, C, D) if covariance == "diag" else (K, C))
     params = em.Params(startprob=np.full((K, H), 1.0 / H), transmat=np.full((K, H, H), 1.0 / H),
-                       weights=np.ones((K, C, 1)), means=rng.normal(size=(K, C, 4)),
-                       covars=variances)
+                       weights=np.ones((K, C, 1)), means=rng.normal(size=(K, C, D)),
+                       covars=covars)
     gamma = rng.dirichlet(np.ones(H), size=(lengths.max(), K, lengths.size))
     padding = np.arange(lengths.max())[:, None] >= lengths
     gamma.transpose(0, 2, 1, 3)[padding] = 0.0

@@ -575,6 +575,50 @@ def _feature_major(X, row, m, block):
             block[d, b] = X[row + b, d]
 
 
+@_inline
+def _shift_block(density, emission_of, k, s, t0, m, log_b, shift):
+    """Steps t0 .. t0 + m - 1 of lane (k, s): the densities (C, BLOCK) of a block's samples,
+    shifted by their maximum over hidden positions, into the time-major log_b; the maxima
+    into ``shift``."""
+    S, H = log_b.shape[2], log_b.shape[3]
+    for b in range(m):
+        t = t0 + b
+        peak = density[emission_of[0], b]
+        for j in range(1, H):
+            peak = max(peak, density[emission_of[j], b])
+        shift[k, t * S + s] = peak
+        for j in range(H):
+            log_b[t, k, s, j] = density[emission_of[j], b] - peak
+
+
+@_inline
+def _zero_padding(lengths, log_b):
+    """log_b = 0 past every sequence's end."""
+    Tp, K, S, H = log_b.shape
+    for s in range(S):
+        for t in range(lengths[s], Tp):
+            for k in range(K):
+                for j in range(H):
+                    log_b[t, k, s, j] = 0.0
+
+
+@_inline
+def _block_weights(gamma, emission_of, k, s, t0, m, weight, occupancy):
+    """weight[c, b]: the posterior of emission component c at step t0 + b of lane (k, s), the
+    posteriors of the hidden positions emitting it summed; their sums over the block added to
+    occupancy[k, c]."""
+    weight[:] = 0.0
+    for b in range(m):
+        for j in range(gamma.shape[3]):
+            weight[emission_of[j], b] += gamma[t0 + b, k, s, j]
+    for c in range(weight.shape[0]):
+        w = weight[c]
+        total = 0.0
+        for b in range(m):
+            total += w[b]
+        occupancy[k, c] += total
+
+
 @_jit(fastmath={"reassoc", "contract"})
 def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log_b, shift):
     """Shifted time-major emissions (Tp, K, S, H) of X (n, D) into ``log_b``, their shifts
@@ -586,7 +630,7 @@ def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log
     features takes four at a time, which halves the passes over the block's densities.
     """
     D = X.shape[1]
-    Tp, K, S, H = log_b.shape
+    K = log_b.shape[1]
     C = constant.shape[1]
     block, density = np.empty((D, BLOCK)), np.empty((C, BLOCK))
     D4 = D - D % 4
@@ -608,19 +652,8 @@ def diagonal_emissions(X, lengths, linear, quadratic, constant, emission_of, log
                     x = block[d]
                     for b in range(m):
                         out[b] += x[b] * (q[d] * x[b] + l[d])
-            for b in range(m):
-                t = t0 + b
-                peak = density[emission_of[0], b]
-                for j in range(1, H):
-                    peak = max(peak, density[emission_of[j], b])
-                shift[k, t * S + s] = peak
-                for j in range(H):
-                    log_b[t, k, s, j] = density[emission_of[j], b] - peak
-    for s in range(S):
-        for t in range(lengths[s], Tp):
-            for k in range(K):
-                for j in range(H):
-                    log_b[t, k, s, j] = 0.0
+            _shift_block(density, emission_of, k, s, t0, m, log_b, shift)
+    _zero_padding(lengths, log_b)
 
 
 @_jit(fastmath={"reassoc", "contract"})
@@ -630,8 +663,7 @@ def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
     Each block of samples is copied feature-major once for all K models; each pass over a
     feature serves two components."""
     D = X.shape[1]
-    Tp, K, S, H = gamma.shape
-    C = occupancy.shape[1]
+    K, C = occupancy.shape
     block, weight = np.empty((D, BLOCK)), np.empty((C, BLOCK))
     occupancy[:] = 0.0
     first[:] = 0.0
@@ -640,16 +672,7 @@ def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
     for s, row, t0, m in _blocks(lengths):
         _feature_major(X, row + t0, m, block)
         for k in range(K):
-            weight[:] = 0.0
-            for b in range(m):
-                for j in range(H):
-                    weight[emission_of[j], b] += gamma[t0 + b, k, s, j]
-            for c in range(C):
-                w = weight[c]
-                total = 0.0
-                for b in range(m):
-                    total += w[b]
-                occupancy[k, c] += total
+            _block_weights(gamma, emission_of, k, s, t0, m, weight, occupancy)
             for d in range(D):
                 x = block[d]
                 for c in range(0, C2, 2):
@@ -673,6 +696,120 @@ def diagonal_moments(X, lengths, gamma, emission_of, occupancy, first, second):
                         square0 += w0[b] * (x[b] * x[b])
                     first[k, c, d] += linear0
                     second[k, c, d] += square0
+
+
+# ------------------------------------------------------------------ full covariances
+# Single-Gaussian states with full covariances, straight from the samples, blocks as above.
+# Per pass over 45 x 600 samples, 6 states, one thread, against the numpy path (the design's
+# products up to 16 features, beyond a whitening product and one symmetric product per
+# component): emissions and moments 2.2 + 1.6 ms for 4.0 + 3.1 at 10 features, 4.3 + 3.6 for
+# 7.9 + 7.0 at 16; 2 x 10,500 samples x 6 features, 0.9 + 0.6 for 1.1 + 0.8 (measured).
+@_jit(fastmath={"reassoc", "contract"})
+def full_emissions(X, lengths, whiten, offset, constant, emission_of, log_b, shift):
+    """Shifted time-major emissions (Tp, K, S, H) of X (n, D) into ``log_b``, their shifts
+    into ``shift`` (K, Tp * S), which must hold zeros.
+
+    A component's log-density is ``constant - ||whiten x - offset||^2 / 2`` with ``whiten``
+    (K, C, D, D) the lower-triangular inverse of its covariance's Cholesky factor, ``offset``
+    (K, C, D) whiten times its mean, and ``constant`` (K, C); the triangle above the diagonal
+    is never read.  Hidden position j emits component emission_of[j].  Two whitened
+    coordinates are computed side by side, so that each pass over a feature serves both.
+    """
+    D = X.shape[1]
+    K = log_b.shape[1]
+    C = constant.shape[1]
+    block, density = np.empty((D, BLOCK)), np.empty((C, BLOCK))
+    y0, y1 = np.empty(BLOCK), np.empty(BLOCK)
+    D2 = D - D % 2
+    for s, row, t0, m in _blocks(lengths):
+        _feature_major(X, row + t0, m, block)
+        for k in range(K):
+            for c in range(C):
+                out = density[c]
+                for b in range(m):
+                    out[b] = 0.0
+                w = whiten[k, c]
+                for e in range(0, D2, 2):  # coordinates e and e + 1 of whiten x - offset
+                    o0, o1 = offset[k, c, e], offset[k, c, e + 1]
+                    for b in range(m):
+                        y0[b] = -o0
+                        y1[b] = -o1
+                    for d in range(e + 1):
+                        x, w0, w1 = block[d], w[e, d], w[e + 1, d]
+                        for b in range(m):
+                            y0[b] += w0 * x[b]
+                            y1[b] += w1 * x[b]
+                    x, w1 = block[e + 1], w[e + 1, e + 1]
+                    for b in range(m):
+                        y1[b] += w1 * x[b]
+                        out[b] += y0[b] * y0[b] + y1[b] * y1[b]
+                if D % 2:
+                    e = D - 1
+                    for b in range(m):
+                        y0[b] = -offset[k, c, e]
+                    for d in range(D):
+                        x, w0 = block[d], w[e, d]
+                        for b in range(m):
+                            y0[b] += w0 * x[b]
+                    for b in range(m):
+                        out[b] += y0[b] * y0[b]
+                for b in range(m):
+                    out[b] = constant[k, c] - 0.5 * out[b]
+            _shift_block(density, emission_of, k, s, t0, m, log_b, shift)
+    _zero_padding(lengths, log_b)
+
+
+@_jit(fastmath={"reassoc", "contract"})
+def full_moments(X, lengths, gamma, emission_of, occupancy, first, second):
+    """Per component (K, C): occupancy, first moments (K, C, D) and second moments
+    sum_t w_t x_t x_t^T (K, C, D, D) of X (n, D) weighted by the hidden posteriors ``gamma``
+    (Tp, K, S, H) of the positions emitting it.  Two rows of the upper triangle are summed
+    side by side, so that each pass over a feature serves both."""
+    D = X.shape[1]
+    K, C = occupancy.shape
+    block, weight, weighted = np.empty((D, BLOCK)), np.empty((C, BLOCK)), np.empty((D, BLOCK))
+    occupancy[:] = 0.0
+    first[:] = 0.0
+    second[:] = 0.0
+    D2 = D - D % 2
+    for s, row, t0, m in _blocks(lengths):
+        _feature_major(X, row + t0, m, block)
+        for k in range(K):
+            _block_weights(gamma, emission_of, k, s, t0, m, weight, occupancy)
+            for c in range(C):
+                w = weight[c]
+                for d in range(D):
+                    x, wx = block[d], weighted[d]
+                    linear = 0.0
+                    for b in range(m):
+                        wx[b] = w[b] * x[b]
+                        linear += wx[b]
+                    first[k, c, d] += linear
+                for d in range(0, D2, 2):  # rows d and d + 1
+                    u0, u1, x = weighted[d], weighted[d + 1], block[d]
+                    product = 0.0
+                    for b in range(m):
+                        product += u0[b] * x[b]
+                    second[k, c, d, d] += product
+                    for e in range(d + 1, D):
+                        x = block[e]
+                        p0, p1 = 0.0, 0.0
+                        for b in range(m):
+                            p0 += u0[b] * x[b]
+                            p1 += u1[b] * x[b]
+                        second[k, c, d, e] += p0
+                        second[k, c, d + 1, e] += p1
+                if D % 2:
+                    u0, x = weighted[D - 1], block[D - 1]
+                    product = 0.0
+                    for b in range(m):
+                        product += u0[b] * x[b]
+                    second[k, c, D - 1, D - 1] += product
+    for k in range(K):
+        for c in range(C):
+            for d in range(D):
+                for e in range(d + 1, D):
+                    second[k, c, e, d] = second[k, c, d, e]
 
 
 @_jit

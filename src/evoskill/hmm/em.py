@@ -69,14 +69,17 @@ def shifted_emissions(params, grid, topology, kind, workspace):
     Returns log_b (padded, K, S, H), the shifts (K, rows) on the grid with zeros on padding,
     and the responsibilities within mixture states.
     """
-    fast = emissions.compiled_diagonal(kind, params.weights.shape[-1])
+    fast = emissions.compiled_from_samples(params.weights.shape[-1])
     if fast is not None:
         K, H = params.startprob.shape
         log_b = workspace.array("log_b", (grid.padded, K, grid.n_sequences, H))
         shift = np.zeros((K, grid.valid.size))
-        fast.diagonal_emissions(grid.X, grid.lengths,
-                                *emissions.diagonal_coefficients(params.means, params.covars, kind),
-                                topology.emission_of, log_b, shift)
+        if kind == "full":
+            kernel, coefficients = fast.full_emissions, emissions.full_coefficients(params.means, params.covars)
+        else:
+            kernel = fast.diagonal_emissions
+            coefficients = emissions.diagonal_coefficients(params.means, params.covars, kind)
+        kernel(grid.X, grid.lengths, *coefficients, topology.emission_of, log_b, shift)
         return log_b, shift, None
     log_hidden, responsibility = hidden_log_density(params, grid, topology, kind, workspace)
     log_b, shift = kernels.shift_emissions(log_hidden, grid.rows, grid.valid, grid.n_sequences,
@@ -132,13 +135,14 @@ def maximisation(params, stats, grid, topology, kind, min_covar, reseed_covars) 
 
 def _moments(params, stats, grid, topology, kind):
     """Occupancy, first and second moments per component (see emissions.moments)."""
-    fast = emissions.compiled_diagonal(kind, params.weights.shape[-1])
+    fast = emissions.compiled_from_samples(params.weights.shape[-1])
     if fast is None:
         return emissions.moments(grid, stats.component_posterior(grid, topology), kind)
     K, C, D = params.means.shape
-    occupancy, first, second = np.empty((K, C)), np.empty((K, C, D)), np.empty((K, C, D))
-    fast.diagonal_moments(grid.X, grid.lengths, stats.gamma, topology.emission_of, occupancy,
-                          first, second)
+    occupancy, first = np.empty((K, C)), np.empty((K, C, D))
+    second = np.empty(params.covars.shape if kind == "full" else (K, C, D))
+    kernel = fast.full_moments if kind == "full" else fast.diagonal_moments
+    kernel(grid.X, grid.lengths, stats.gamma, topology.emission_of, occupancy, first, second)
     return occupancy, first, second
 
 

@@ -12,9 +12,9 @@ eigenvalue being at least ``min_covar``: for a Gaussian that constrained maximis
 sample covariance with its eigenvalues clipped at the floor (for diagonal and spherical models,
 the variances clipped).  Being an exact constrained maximiser, it keeps EM monotone.
 
-With the compiled kernels, single-Gaussian diagonal and spherical states are computed straight
-from the samples (:func:`compiled_diagonal`); the products with the grid's design below are
-the numpy path, and serve full covariances and mixtures.
+With the compiled kernels, single-Gaussian states are computed straight from the samples
+(:func:`compiled_from_samples`); the products with the grid's design below are the numpy
+path, and serve mixtures.
 """
 
 from __future__ import annotations
@@ -55,11 +55,22 @@ def log_density(grid, means, covars, kind, out=None):
     return out
 
 
-def compiled_diagonal(kind, n_mix):
-    """The compiled kernels when they compute these emissions and their moments straight from
-    the samples (single-Gaussian diagonal or spherical states), else None."""
+def compiled_from_samples(n_mix):
+    """The compiled kernels when they compute the emissions and their moments straight from
+    the samples (single-Gaussian states of any covariance type), else None."""
     fast = kernels.compiled()
-    return fast if fast is not None and kind != "full" and n_mix == 1 else None
+    return fast if fast is not None and n_mix == 1 else None
+
+
+def full_coefficients(means, covars):
+    """Coefficients of full-covariance log-densities, ``constant - ||whiten x - offset||^2 / 2``:
+    whiten (K, C, D, D) = L^-1 with Sigma = L L^T (lower triangular), offset = whiten mu
+    (K, C, D), constant (K, C)."""
+    whiten = np.linalg.inv(np.linalg.cholesky(covars))
+    log_det = -2.0 * np.log(np.diagonal(whiten, axis1=-2, axis2=-1)).sum(axis=-1)
+    offset = (whiten @ means[..., None])[..., 0]
+    return (np.ascontiguousarray(whiten), np.ascontiguousarray(offset),
+            -0.5 * (means.shape[-1] * LOG_2PI + log_det))
 
 
 def diagonal_coefficients(means, covars, kind):
