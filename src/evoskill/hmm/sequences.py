@@ -29,8 +29,8 @@ class Grid:
     @functools.cached_property
     def design(self) -> np.ndarray:
         """[X, x_d * x_e for the feature pairs (d, e) of ``pairs``, 1]: Gaussian log-densities
-        and moments are linear in it. Built on first use: the compiled diagonal kernels read
-        X alone."""
+        and moments are linear in it. Built on first use: the compiled kernels of
+        single-Gaussian states read X alone."""
         X = self.X
         D = X.shape[1]
         design = np.empty((X.shape[0], D + self.pairs[0].size + 1))
