@@ -27,8 +27,9 @@ from .kernels import last_axis_max, last_axis_sum
 
 COVARIANCE_TYPES = ("diag", "full", "spherical")
 LOG_2PI = np.log(2.0 * np.pi)
-# Full covariances of at most this many features use a design holding every product x_d x_e
-# (D (D + 1) / 2 columns); beyond, the whitened products below are faster.
+# On the numpy path (and for mixtures), full covariances of at most this many features use a
+# design holding every product x_d x_e (D (D + 1) / 2 columns); beyond, the whitened products
+# below are faster.
 MAX_PRODUCT_FEATURES = 16
 
 
@@ -66,8 +67,7 @@ def full_coefficients(means, covars):
     """Coefficients of full-covariance log-densities, ``constant - ||whiten x - offset||^2 / 2``:
     whiten (K, C, D, D) = L^-1 with Sigma = L L^T (lower triangular), offset = whiten mu
     (K, C, D), constant (K, C)."""
-    whiten = np.linalg.inv(np.linalg.cholesky(covars))
-    log_det = -2.0 * np.log(np.diagonal(whiten, axis1=-2, axis2=-1)).sum(axis=-1)
+    whiten, log_det = _whitening(covars)
     offset = (whiten @ means[..., None])[..., 0]
     return (np.ascontiguousarray(whiten), np.ascontiguousarray(offset),
             -0.5 * (means.shape[-1] * LOG_2PI + log_det))
@@ -84,17 +84,22 @@ def diagonal_coefficients(means, covars, kind):
             np.ascontiguousarray(coefficients[..., -1]))
 
 
+def _whitening(covars):
+    """L^-1 (lower triangular, with Sigma = L L^T) and log det Sigma of full covariances."""
+    whiten = np.linalg.inv(np.linalg.cholesky(covars))
+    return whiten, -2.0 * np.log(np.diagonal(whiten, axis1=-2, axis2=-1)).sum(axis=-1)
+
+
 def _design_coefficients(pairs, means, covars, kind):
     """Coefficients (K, C, design columns) of the log-densities in the design's columns."""
     D = means.shape[-1]
     if kind == "full":
-        whiten = np.linalg.inv(np.linalg.cholesky(covars))  # L^-1, with Sigma = L L^T
+        whiten, log_det = _whitening(covars)
         precision = np.swapaxes(whiten, -1, -2) @ whiten
         first, second = pairs
         # x^T P x = sum_d P_dd x_d^2 + 2 sum_{d < e} P_de x_d x_e
         quadratic = precision[..., first, second] * np.where(first == second, 1.0, 2.0)
         linear = (precision @ means[..., None])[..., 0]
-        log_det = -2.0 * np.log(np.diagonal(whiten, axis1=-2, axis2=-1)).sum(axis=-1)
         mean_term = (means * linear).sum(axis=-1)
     else:
         variances = covars if kind == "diag" else np.repeat(covars[..., None], D, axis=-1)
