@@ -303,6 +303,28 @@ def test_a_chain_path_dropped_below_the_double_range_is_not_lost(backend):
     np.testing.assert_allclose(posteriors, gamma, atol=1e-10)
 
 
+def test_the_recursions_flush_subnormals_and_leave_the_callers_mode_alone():
+    """Subnormal arithmetic is slow on x86, so the recursions flush it to zero there, and
+    restore the caller's floating-point mode (which keeps subnormals) on return."""
+    import platform
+
+    import numba
+
+    from evoskill.hmm import _compiled
+
+    @numba.njit
+    def product_inside_the_kernels(x, y):
+        caller = _compiled._flush_subnormals()
+        product = x * y
+        _compiled._restore(caller)
+        return product
+
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    assert product_inside_the_kernels(1e-300, 1e-10) == (0.0 if x86 else 1e-300 * 1e-10)
+    kernels.forward_backward(*random_lanes(0, 1, 2, 50, 4))
+    assert np.array([1e-300]) * 1e-10 > 0.0  # the caller's mode: subnormals kept
+
+
 def test_compiled_kernels_use_one_thread():
     code = "import evoskill.hmm._compiled, numba; print(numba.config.NUMBA_NUM_THREADS)"
     assert run_python(code) == ["1"]

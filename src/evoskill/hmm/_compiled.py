@@ -21,6 +21,7 @@ import collections
 import functools
 import math
 import os
+import platform
 import sys
 
 if "numba" not in sys.modules:  # numba reads its thread count once, at import
@@ -28,6 +29,8 @@ if "numba" not in sys.modules:  # numba reads its thread count once, at import
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
 EXP_FLOOR = -700.0  # kernels.EXP_FLOOR: the kernels take exp(max(log_b, EXP_FLOOR))
@@ -66,6 +69,65 @@ def _inline(function):
     """Compiled into each caller (inlined in numba's IR), so that the number of hidden
     positions ``H`` the caller passes is a compile-time constant there (see specialised)."""
     return _jit(function, inline="always")
+
+
+# ------------------------------------------------------------------ subnormals
+# The forward, backward and posterior values of improbable states fall below 1e-300, and
+# products of them are subnormal: on x86 every operation on a subnormal costs tens of cycles.
+# On the Robonaut demo's SF+SM+T model (6 states, fitted) the recursions took 97 ns per step,
+# 47 with subnormals flushed to zero, the same as on emissions that never underflow
+# (measured). So the kernels that read posteriors run with MXCSR's flush-to-zero and
+# denormals-are-zero bits set, and restore the caller's MXCSR on return. A flushed value is
+# below 2.2e-308 of a step's mass of at least RESCALE_BELOW: far below the losses that
+# PRECISION_LIMIT already neglects.
+FLUSH_SUBNORMALS = 0x8040  # MXCSR bits FTZ (15) and DAZ (6)
+_I32, _BYTE_POINTER = ir.IntType(32), ir.IntType(8).as_pointer()
+
+
+def _mxcsr_call(builder, name, slot):
+    function = builder.module.declare_intrinsic(
+        name, fnty=ir.FunctionType(ir.VoidType(), [_BYTE_POINTER]))
+    builder.call(function, [builder.bitcast(slot, _BYTE_POINTER)])
+
+
+@intrinsic
+def _read_mxcsr(typingctx):
+    def codegen(context, builder, signature, args):
+        slot = builder.alloca(_I32)
+        _mxcsr_call(builder, "llvm.x86.sse.stmxcsr", slot)
+        return builder.load(slot)
+    return numba.types.uint32(), codegen
+
+
+@intrinsic
+def _write_mxcsr(typingctx, value):
+    def codegen(context, builder, signature, args):
+        slot = builder.alloca(_I32)
+        builder.store(args[0], slot)
+        _mxcsr_call(builder, "llvm.x86.sse.ldmxcsr", slot)
+        return context.get_dummy_value()
+    return numba.types.void(numba.types.uint32), codegen
+
+
+if platform.machine().lower() in ("x86_64", "amd64"):
+    @_inline
+    def _flush_subnormals():
+        """Sets MXCSR's flush bits; returns the caller's MXCSR for :func:`_restore`."""
+        caller = _read_mxcsr()
+        _write_mxcsr(caller | np.uint32(FLUSH_SUBNORMALS))
+        return caller
+
+    @_inline
+    def _restore(caller):
+        _write_mxcsr(caller)
+else:  # other cores handle subnormals at full speed, or their flags differ: left alone
+    @_inline
+    def _flush_subnormals():
+        return np.uint32(0)
+
+    @_inline
+    def _restore(caller):
+        pass
 
 
 # ------------------------------------------------------------------ log-space helpers
@@ -470,6 +532,7 @@ def _compile(fixed):
         """
         Tp, K, S, H = log_b.shape
         H = fixed if fixed else H
+        caller = _flush_subnormals()
         b, scale, alpha, lane_log_b, carried, check_gamma = _lane_scratch(scratch, Tp, H)
         counts = np.empty((H, H))
         if posteriors:
@@ -508,6 +571,7 @@ def _compile(fixed):
                 for i in range(H):
                     for j in range(H):
                         xi_sum[k, i, j] += a[i, j] * counts[i, j]
+        _restore(caller)
 
     @_jit
     def shift_emissions(log_hidden, rows, valid, log_b, shift):
