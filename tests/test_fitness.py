@@ -6,8 +6,10 @@ from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
 from evoskill import qs
-from evoskill.fitness import (Candidate, Settings, candidate_seed, clustering_seed, coherent_groups, distinctness, evaluate,
-                             gaussian_loglik, heldout_gain, state_moments, structure_states, transits)
+from evoskill.feature_cache import cache_for
+from evoskill.fitness import (Candidate, Settings, _clustering, candidate_seed, clustering_seed, coherent_groups, distinctness,
+                             evaluate, fit_rca, gaussian_loglik, heldout_gain, selection_gains, state_moments,
+                             structure_states, transits)
 from evoskill.hmm import GaussianHMM
 from evoskill.preprocess import Features
 
@@ -49,6 +51,23 @@ def test_one_subsets_selection_coherence_is_the_same_at_every_state_count(small_
               for k in (3, 4, 5) for topology in ("ergodic", "symmetric")]
     assert all(score.ok for score in scores), [score.failure for score in scores]
     assert len({score.metrics["selection_coherence"] for score in scores}) == 1
+
+
+def test_a_kept_clustering_keeps_the_labels_the_selection_gains_read(small_robonaut):
+    """The search keeps RCA's labels of the training samples, not its memberships, and they
+    are the prototypes the samples are nearest to (what predict gives)."""
+    candidate, settings = Candidate(("SF", "SM"), 4), Settings()
+    cache = cache_for(small_robonaut, settings.preprocess)
+    features, _ = cache.features(candidate.groups)
+    kept = _clustering(candidate, features, cache, settings)
+    assert not hasattr(kept, "memberships_") and kept.labels_.dtype == np.uint8
+    fitted = fit_rca(candidate, features.X, settings)
+    np.testing.assert_array_equal(kept.labels_, fitted.predict(features.X))
+    assert (selection_gains(kept, features, candidate, small_robonaut, settings)
+            == selection_gains(fitted, features, candidate, small_robonaut, settings))
+    other, _ = cache.features(("T",))
+    with pytest.raises(ValueError, match="fitted on"):
+        selection_gains(fit_rca(candidate, other.X[:100], settings), features, candidate, small_robonaut, settings)
 
 
 def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):

@@ -22,7 +22,7 @@ from evoskill.data import Dataset
 from evoskill.preprocess import Features, Preprocessor
 
 
-DERIVED_KEPT = 64  # RCA clusterings of subsets, prototypes only: a few kB each
+DERIVED_KEPT = 64  # RCA clusterings of subsets: prototypes and a label byte per sample
 
 
 class FeatureCache:

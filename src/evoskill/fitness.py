@@ -188,9 +188,10 @@ def _clustering(candidate: Candidate, features: Features, cache, settings: Setti
 
 
 def _slim(rca: RCA) -> RCA:
-    """``rca`` without its per-sample memberships and labels of the training data (the search
-    reads only the prototypes, and a kept clustering must stay small)."""
-    del rca.memberships_, rca.labels_
+    """``rca`` without its per-sample memberships of the training data (a kept clustering must
+    stay small); its labels stay, in the smallest integer type, for the selection gains."""
+    del rca.memberships_
+    rca.labels_ = rca.labels_.astype(np.min_scalar_type(max(rca.n_clusters_ - 1, 0)))
     return rca
 
 
@@ -276,9 +277,11 @@ def selection_gains(rca: RCA, features: Features, candidate: Candidate, dataset:
     (10-18 prototypes on the suite's tasks) and whatever the state count, so a coarse model of
     one group cannot hide another group that its feature space explains, and a weak
     informative group is judged by what the selection carries, not by one state count
-    (docs/scorer.md).
+    (docs/scorer.md). ``rca`` must have been fitted on ``features.X``: its labels are read.
     """
-    return reference_gains(rca.predict(features.X), candidate, dataset, settings)
+    if len(rca.labels_) != len(features.X):
+        raise ValueError(f"rca was fitted on {len(rca.labels_)} samples, the features hold {len(features.X)}")
+    return reference_gains(rca.labels_, candidate, dataset, settings)
 
 
 def coherent_groups(candidate: Candidate, dataset: Dataset, settings: Settings) -> tuple[str, ...]:

@@ -210,6 +210,24 @@ def test_recording_independence_extremes(sequences, expected):
     assert qs.recording_independence(sequences) == pytest.approx(expected)
 
 
+@pytest.mark.parametrize("seed", range(40))
+def test_recording_independence_equals_scikit_learns_nmi_to_the_bit(seed):
+    """The metric builds scikit-learn's NMI from a dense contingency table; labels sparse,
+    constant or shared by every recording included."""
+    from sklearn.metrics import normalized_mutual_info_score
+
+    rng = np.random.default_rng(seed)
+    n_states = int(rng.integers(1, 9))
+    sequences = [rng.integers(0, n_states, int(rng.integers(1, 300))) for _ in range(int(rng.integers(2, 6)))]
+    if seed % 4 == 1:
+        sequences = [1000 * s for s in sequences]
+    if seed % 4 == 2:
+        sequences = [np.full(len(s), 2) for s in sequences]
+    recording = np.concatenate([np.full(len(s), i) for i, s in enumerate(sequences)])
+    nmi = normalized_mutual_info_score(recording, np.concatenate(sequences), average_method="arithmetic")
+    assert qs.recording_independence(sequences) == float(np.clip(1.0 - nmi, 0.0, 1.0))
+
+
 def test_occupancy_and_visited_count():
     assert qs.n_visited([[0, 1, 0], [1]]) == 2
     assert qs.occupancy([[0, 1, 0], [1]], n_states=4) == 0.5

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.special import expit
-from sklearn.metrics import normalized_mutual_info_score
+from sklearn.metrics import mutual_info_score
 
 from evoskill.suggest import did_you_mean
 
@@ -161,9 +161,29 @@ def recording_independence(sequences) -> float:
     if len(sequences) == 1:
         return 1.0
     states, lengths = _concatenate(sequences)
+    width = int(states.max()) + 1
+    if width > states.size:  # sparse labels: number them densely first
+        states = np.unique(states, return_inverse=True)[1]
+        width = int(states.max()) + 1
+    # scikit-learn's NMI from the dense contingency table: its own label encoding sorts the
+    # samples twice, 3 ms of a 21,000-sample evaluation's 120 (measured).
     recording = np.repeat(np.arange(lengths.size), lengths)
-    nmi = normalized_mutual_info_score(recording, states, average_method="arithmetic")
+    table = np.bincount(recording * width + states, minlength=lengths.size * width).reshape(-1, width)
+    table = table[:, table.any(axis=0)]  # as scikit-learn's: only the labels present
+    mi = mutual_info_score(None, None, contingency=table)
+    if mi == 0.0:
+        return 1.0
+    nmi = mi / ((_entropy(table.sum(axis=1)) + _entropy(table.sum(axis=0))) / 2.0)
     return float(np.clip(1.0 - nmi, 0.0, 1.0))
+
+
+def _entropy(counts) -> float:
+    """Entropy (nats) of the labels with these counts, as scikit-learn's NMI computes it."""
+    counts = counts[counts > 0].astype(np.float64)
+    if counts.size == 1:
+        return 0.0
+    total = counts.sum()
+    return float(-np.sum((counts / total) * (np.log(counts) - np.log(total))))
 
 
 def n_visited(sequences) -> int:
