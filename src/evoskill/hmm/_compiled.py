@@ -120,7 +120,7 @@ if platform.machine().lower() in ("x86_64", "amd64"):
     @_inline
     def _restore(caller):
         _write_mxcsr(caller)
-else:  # other cores handle subnormals at full speed, or their flags differ: left alone
+else:  # other processors keep their flush bits elsewhere (ARM: FPCR): left alone
     @_inline
     def _flush_subnormals():
         return np.uint32(0)
@@ -528,13 +528,13 @@ def _compile(fixed):
         arrays of a long lane's size allocated in here may come back as untouched pages on
         every call, depending on the process's allocation history. In a fresh process, a lane
         of 21,000 steps took 120-150 ns per step so, against 48 with the scratch passed in
-        (measured).
+        (measured). Runs with subnormals flushed to zero (FLUSH_SUBNORMALS).
         """
         Tp, K, S, H = log_b.shape
         H = fixed if fixed else H
-        caller = _flush_subnormals()
         b, scale, alpha, lane_log_b, carried, check_gamma = _lane_scratch(scratch, Tp, H)
         counts = np.empty((H, H))
+        caller = _flush_subnormals()
         if posteriors:
             xi_sum[:] = 0.0
         for k in range(K):
