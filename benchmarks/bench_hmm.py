@@ -4,7 +4,11 @@
    early stop), diag and full covariances, on two shapes drawn from a known 6-state model with
    a smooth left-right-ish structure:
    - thesis (issue 4): 45 sequences x 600 samples x 25 dimensions;
-   - long recordings: two sequences of 14,000 and 7,000 samples x 6 dimensions.
+   - long recordings: two sequences of 14,000 and 7,000 samples x 6 dimensions;
+   and on the Robonaut demo's features (SF+SM+T, 45 recordings x 25 features), where the
+   improbable states underflow as they do on real sensors. There, with full covariances, some
+   states reach evoskill's covariance floor, which hmmlearn's M-step does not have, so the two
+   fits part (the line says how many states are floored).
    evoskill runs with its compiled kernels and with its numpy recursions
    (``kernels.BACKEND = "numpy"``); everything runs with one thread, as in the search (one
    worker process per core).  Targets: diag >= 8x, full >= 15x.
@@ -129,10 +133,23 @@ def peak_memory(fit):
     return peak / 2 ** 20
 
 
+def robonaut_features():
+    """The Robonaut demo's candidate SF+SM+T as the search preprocesses it (45 recordings of
+    502-724 samples x 25 features): real features, whose improbable states underflow far
+    below the double range, unlike the drawn workloads."""
+    from evoskill.data import load_dataset
+    from evoskill.feature_cache import cache_for
+
+    dataset = load_dataset("builtin:robonaut")  # the cache holds it weakly
+    features, _ = cache_for(dataset, {}).features(("SF", "SM", "T"))
+    return features.X, features.lengths
+
+
 def per_iteration(repeat):
     """Section 1: ms per Baum-Welch iteration and speed-ups, per shape and covariance."""
-    for shape, (lengths, n_features) in SHAPES.items():
-        X, lengths = workload(lengths, n_features)
+    shapes = {shape: workload(lengths, n_features) for shape, (lengths, n_features) in SHAPES.items()}
+    shapes["Robonaut SF+SM+T x 25"] = robonaut_features()
+    for shape, (X, lengths) in shapes.items():
         for covariance in ("diag", "full"):
             params = initial_parameters(X, covariance)
 
@@ -148,11 +165,21 @@ def per_iteration(repeat):
             final = models["hmmlearn"].monitor_.history[-1]
             gap = max(abs(models[name].history_[-1] - final) / abs(final)
                       for name in ("numba", "numpy"))
+            floored = n_floored(models["numba"], covariance)
             print(f"{shape:>22} {covariance:>4}: ms/iteration hmmlearn {ms['hmmlearn']:8.2f}  "
                   f"evoskill {ms['numba']:7.2f} (numpy path {ms['numpy']:7.2f})  speed-up "
                   f"{ms['hmmlearn'] / ms['numba']:5.1f}x (numpy path "
                   f"{ms['hmmlearn'] / ms['numpy']:5.1f}x)  | final log-likelihood rel. diff "
-                  f"{gap:.1e}")
+                  f"{gap:.1e}" + (f" ({floored} states at evoskill's covariance floor)" if floored else ""))
+
+
+def n_floored(model, covariance):
+    """States with a variance (diag) or eigenvalue (full) at evoskill's floor ``min_covar``.
+    hmmlearn's M-step has no floor for full covariances (its min_covar enters only its
+    initialisation), so where evoskill's floor binds the two fits part."""
+    lowest = (model.covars_.min(axis=-1) if covariance == "diag"
+              else np.linalg.eigvalsh(model.covars_)[:, 0])
+    return int(np.sum(lowest <= model.min_covar * (1 + 1e-9)))
 
 
 def user_runs(repeat):
