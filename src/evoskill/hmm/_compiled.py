@@ -76,7 +76,7 @@ def _inline(function):
 # products of them are subnormal: on x86 every operation on a subnormal costs tens of cycles.
 # On the Robonaut demo's SF+SM+T model (6 states, fitted) the recursions took 97 ns per step,
 # 47 with subnormals flushed to zero, the same as on emissions that never underflow
-# (measured). So the kernels that read posteriors run with MXCSR's flush-to-zero and
+# (measured). So the recursions (``lanes``) run with MXCSR's flush-to-zero and
 # denormals-are-zero bits set, and restore the caller's MXCSR on return. A flushed value is
 # below 2.2e-308 of a step's mass of at least RESCALE_BELOW: far below the losses that
 # PRECISION_LIMIT already neglects.

@@ -166,7 +166,7 @@ def recording_independence(sequences) -> float:
         states = np.unique(states, return_inverse=True)[1]
         width = int(states.max()) + 1
     # scikit-learn's NMI from the dense contingency table: its own label encoding sorts the
-    # samples twice, 3 ms of a 21,000-sample evaluation's 120 (measured).
+    # samples twice, 4.9 ms on 21,000 samples against 0.3 (measured).
     recording = np.repeat(np.arange(lengths.size), lengths)
     table = np.bincount(recording * width + states, minlength=lengths.size * width).reshape(-1, width)
     table = table[:, table.any(axis=0)]  # as scikit-learn's: only the labels present
