@@ -5,9 +5,9 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from evoskill.data import Dataset, Recording, load_dataset
-from evoskill import qs
+from evoskill import fitness, qs
 from evoskill.feature_cache import cache_for
-from evoskill.fitness import (Candidate, Settings, _clustering, candidate_seed, clustering_seed, coherent_groups, distinctness,
+from evoskill.fitness import (Candidate, Settings, _clustering, candidate_seed, clustering_seed, coherent_groups, cross_explained, distinctness,
                              evaluate, fit_rca, gaussian_loglik, heldout_gain, selection_gains, state_moments,
                              structure_states, transits)
 from evoskill.hmm import GaussianHMM
@@ -79,7 +79,7 @@ def test_evaluate_is_deterministic_and_scores_in_unit_interval(small_robonaut):
     assert set(first.metrics) == {
         "transition_sparsity", "symmetry", "determinacy", "likelihood", "consistency",
         "recording_independence", "occupancy", "common_start", "selection_coherence",
-        "distinctness",
+        "selection_support", "distinctness",
     }
     assert all(0.0 <= v <= 1.0 for v in first.metrics.values())
     assert first.n_states == 6 and first.n_clusters >= 1 and first.seconds > 0
@@ -184,6 +184,33 @@ def test_the_coherent_groups_of_one_informative_group_are_all_of_them(small_robo
     informative = evaluate(Candidate(INFORMATIVE, 6, "ergodic"), small_robonaut, settings)
     alone = evaluate(Candidate(("SF",), 6, "ergodic"), small_robonaut, settings)
     assert informative.metrics["selection_coherence"] > alone.metrics["selection_coherence"]
+
+
+def test_the_rest_of_a_selection_explains_an_informative_group_and_not_a_passenger(small_robonaut):
+    # SF's values follow the states that SM and T show as well; AF's regimes are its own
+    settings = Settings()
+    candidate = Candidate((*INFORMATIVE, "AF"), 6, "ergodic")
+    cache = cache_for(small_robonaut, settings.preprocess)
+    features, _ = cache.features(candidate.groups)
+    rca = _clustering(candidate, features, cache, settings)
+    shares = cross_explained(rca, features, candidate, small_robonaut)
+    assert set(shares) == set(candidate.groups)
+    assert min(shares[group] for group in INFORMATIVE) > 0.6
+    assert shares["AF"] < 0.2
+    assert cross_explained(rca, features, Candidate(("SF",), 6), small_robonaut) == {}
+
+
+def test_the_cross_explained_shares_of_long_recordings_read_a_subsample(small_robonaut, monkeypatch):
+    settings = Settings()
+    candidate = Candidate(INFORMATIVE, 6, "ergodic")
+    cache = cache_for(small_robonaut, settings.preprocess)
+    features, _ = cache.features(candidate.groups)
+    rca = _clustering(candidate, features, cache, settings)
+    every = cross_explained(rca, features, candidate, small_robonaut)
+    monkeypatch.setattr(fitness, "CROSS_SAMPLES", len(features.X) // 4)
+    subsampled = cross_explained(rca, features, candidate, small_robonaut)
+    assert subsampled != every
+    assert subsampled == pytest.approx(every, abs=0.05)
 
 
 def test_several_starts_find_a_better_segmentation_than_one(wiping):

@@ -22,7 +22,7 @@ from evoskill.data import Dataset
 from evoskill.preprocess import Features, Preprocessor
 
 
-DERIVED_KEPT = 64  # RCA clusterings of subsets: prototypes and a label byte per sample
+DERIVED_KEPT = 128  # per subset, RCA's clustering (prototypes, a label byte per sample) and its gains
 
 
 class FeatureCache:

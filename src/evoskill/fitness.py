@@ -42,6 +42,7 @@ DEFAULT_WEIGHTS = {
     "occupancy": 1.0,
     "common_start": 1.0,
     "selection_coherence": 1.0,
+    "selection_support": 1.0,
     "distinctness": 1.0,
 }
 @dataclass(frozen=True)
@@ -180,11 +181,27 @@ def fit_rca(candidate: Candidate, X: np.ndarray, settings: Settings) -> RCA:
     ).fit(X)
 
 
+def _clustering_key(candidate: Candidate, settings: Settings) -> tuple:
+    """What fit_rca reads, seed included."""
+    return (settings.seed, candidate.groups, candidate.drop_threshold, candidate.drop_mode,
+            json.dumps(settings.rca, sort_keys=True))
+
+
 def _clustering(candidate: Candidate, features: Features, cache, settings: Settings) -> RCA:
     """The candidate's RCA, fitted once per worker for its groups and drop rule (the cache's)."""
-    key = ("rca", settings.seed, candidate.groups, candidate.drop_threshold, candidate.drop_mode,
-           json.dumps(settings.rca, sort_keys=True))  # what fit_rca reads, seed included
-    return cache.derived(key, lambda: _slim(fit_rca(candidate, features.X, settings)))
+    return cache.derived(("rca", *_clustering_key(candidate, settings)),
+                         lambda: _slim(fit_rca(candidate, features.X, settings)))
+
+
+def _explained(seg: Segmentation, candidate: Candidate, dataset: Dataset, settings: Settings):
+    """The selection gains and cross-explained shares of the candidate's clustering (``seg.rca``,
+    as :func:`segment` made it), kept with the clustering: they read nothing else."""
+    def compute():
+        return (selection_gains(seg.rca, seg.features, candidate, dataset, settings),
+                cross_explained(seg.rca, seg.features, candidate, dataset))
+
+    key = ("explained", settings.reference_groups, *_clustering_key(candidate, settings))
+    return cache_for(dataset, settings.preprocess).derived(key, compute)
 
 
 def _slim(rca: RCA) -> RCA:
@@ -231,8 +248,9 @@ def score_segmentation(seg: Segmentation, candidate: Candidate, dataset: Dataset
                                      seg.model.topology_.min_length),
     ).as_dict()
     metrics["distinctness"] = distinctness(seg)
-    gains = selection_gains(seg.rca, seg.features, candidate, dataset, settings)
+    gains, cross = _explained(seg, candidate, dataset, settings)
     metrics["selection_coherence"] = qs.selection_coherence(gains, candidate.groups)
+    metrics["selection_support"] = qs.selection_support(gains, cross, candidate.groups)
     return Score(candidate, qs.combine(metrics, settings.weights), metrics, n_states, n_clusters, 0.0)
 
 
@@ -282,6 +300,35 @@ def selection_gains(rca: RCA, features: Features, candidate: Candidate, dataset:
     if len(rca.labels_) != len(features.X):
         raise ValueError(f"rca was fitted on {len(rca.labels_)} samples, the features hold {len(features.X)}")
     return reference_gains(rca.labels_, candidate, dataset, settings)
+
+
+#: The cross-explained shares read every ceil(n / CROSS_SAMPLES)-th sample: a share of
+#: variance needs no more, and the cost stays bounded on long recordings.
+CROSS_SAMPLES = 5000
+
+
+def cross_explained(rca: RCA, features: Features, candidate: Candidate, dataset: Dataset) -> dict[str, float]:
+    """Per selected group g, how much of its gain under the candidate's RCA clusters the rest of
+    the selection keeps: g's gain when each sample goes to its nearest prototype on the other
+    selected groups' columns only, over its gain under RCA's own labels (``qs.group_gains``;
+    0 where the latter is 0). Empty for one group. ``rca`` must have been fitted on
+    ``features.X``."""
+    if len(candidate.groups) < 2:
+        return {}
+    step = -(-len(features.X) // CROSS_SAMPLES)
+    X, own_labels, centers = features.X[::step], rca.labels_[::step], rca.centers_
+    bounds = np.cumsum([0] + [len(dataset.groups[name]) for name in candidate.groups])
+    blocks = [slice(a, b) for a, b in zip(bounds, bounds[1:])]
+    # squared distance to each prototype on every column but g's, less |x|^2 (the same for all
+    # prototypes): the sum over the other groups h of |c_h|^2 - 2 x_h . c_h
+    partial = [(centers[:, block] ** 2).sum(axis=1) - 2.0 * (X[:, block] @ centers[:, block].T) for block in blocks]
+    total = sum(partial)
+    alone = qs.group_gains(own_labels, X, dict(zip(candidate.groups, blocks)))
+    shares = {}
+    for name, block, own in zip(candidate.groups, blocks, partial):
+        kept = qs.group_gains((total - own).argmin(axis=1), X[:, block], {name: slice(None)})[name]
+        shares[name] = kept / alone[name] if alone[name] > 0 else 0.0
+    return shares
 
 
 def coherent_groups(candidate: Candidate, dataset: Dataset, settings: Settings) -> tuple[str, ...]:

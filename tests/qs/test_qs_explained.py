@@ -1,4 +1,4 @@
-"""Group gains (how well the states explain each group) and the selection coherence."""
+"""Group gains (how well the states explain each group), the selection coherence and support."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evoskill.qs.explained import VARIANCE_FLOOR, group_gains, selection_coherence
+from evoskill.qs.explained import VARIANCE_FLOOR, group_gains, selection_coherence, selection_support
 
 
 def test_gain_of_a_column_the_states_separate_and_one_they_do_not():
@@ -71,3 +71,35 @@ def test_selection_coherence_rejects_unknown_groups():
 def test_selection_coherence_stays_in_unit_interval(gains, data):
     selected = data.draw(st.sets(st.sampled_from(sorted(gains)), min_size=1))
     assert 0.0 <= selection_coherence(gains, selected) <= 1.0
+
+
+GAINS = {"a": 2.0, "b": 1.9, "c": 0.1}
+SHARES = {"a": 0.9, "b": 1.0, "c": 0.0}  # of each group's gain, what the other selected groups keep
+
+
+@pytest.mark.parametrize("selected, t", [
+    ({"a", "b"}, 0.9 + 1.0 + 0.1 / 2.0),  # each explains the other; c is hardly explained
+    ({"a"}, 1.9 / 2.0 + 0.1 / 2.0),  # one group: only the left-out groups count
+    ({"a", "b", "c"}, 0.9 + 1.0),  # the passenger c is explained by nothing else
+    ({"c"}, 1.0 + 1.0),  # ratios to the selection's own best are capped at 1
+])
+def test_selection_support(selected, t):
+    shares = {name: SHARES[name] for name in selected} if len(selected) > 1 else {}
+    assert selection_support(GAINS, shares, selected) == pytest.approx((1 + t) / (2 + t))
+
+
+def test_a_passenger_lowers_the_selection_support():
+    both = selection_support(GAINS, {"a": 0.9, "b": 1.0}, {"a", "b"})
+    assert selection_support(GAINS, SHARES, {"a", "b", "c"}) < both
+
+
+def test_selection_support_without_any_explained_group_is_one_half():
+    assert selection_support({"a": 0.0, "b": 1.0}, {}, {"a"}) == 0.5
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.dictionaries(st.sampled_from("abcdef"), st.floats(0, 10), min_size=1), st.data())
+def test_selection_support_stays_in_its_interval(gains, data):
+    selected = data.draw(st.sets(st.sampled_from(sorted(gains)), min_size=1))
+    shares = {name: data.draw(st.floats(-1, 3)) for name in selected} if len(selected) > 1 else {}
+    assert 0.5 <= selection_support(gains, shares, selected) < 1.0

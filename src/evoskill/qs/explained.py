@@ -4,12 +4,14 @@ The thesis chose sensor groups by hand (thesis 4.3): the groups whose clusters c
 Without labels, a segmentation can still say which groups it explains. A group that the states
 explain as well as the best explained group belongs to the skill; a group they hardly explain
 does not. A good candidate selects exactly the groups its own segmentation explains (the
-search passes its RCA clusters, evoskill.fitness.selection_gains).
+search passes its RCA clusters, evoskill.fitness.selection_gains), and that segmentation
+explains more than the groups it was fitted on: a skill shows in several groups at once.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import sparse
 
 from ._checks import check_states
 
@@ -34,9 +36,9 @@ def group_gains(states, X, groups: dict[str, slice | list[int]]) -> dict[str, fl
     if X.ndim != 2 or X.shape[0] != states.size:
         raise ValueError(f"X must have shape ({states.size}, n_features), got {X.shape}")
     labels, index = np.unique(states, return_inverse=True)
-    one_hot = np.zeros((states.size, labels.size))
-    one_hot[np.arange(states.size), index] = 1.0
-    counts = one_hot.sum(axis=0)
+    one_hot = sparse.csr_array((np.ones(states.size), index, np.arange(states.size + 1)),
+                               shape=(states.size, labels.size))
+    counts = np.bincount(index, minlength=labels.size).astype(float)
     means = (one_hot.T @ X) / counts[:, None]
     variances = (one_hot.T @ X**2) / counts[:, None] - means**2
     log_within = (counts / states.size) @ np.log(np.maximum(variances, VARIANCE_FLOOR))
@@ -66,3 +68,25 @@ def selection_coherence(gains: dict[str, float], selected) -> float:
         return 0.0
     ratios = {name: min(max(gain / best, 0.0), 1.0) for name, gain in gains.items()}
     return float(min(ratios[name] if name in selected else 1.0 - ratios[name] for name in ratios))
+
+
+def selection_support(gains: dict[str, float], cross_shares: dict[str, float], selected) -> float:
+    """How much beyond itself the selection's segmentation explains.  In [1/2, 1).
+
+    A skill shows in several sensor groups at once; an unrelated signal explains its own group
+    and nothing else. With ``r_g = min(G_g / max_{h selected} G_h, 1)`` for a left-out group and
+    ``s_g`` in [0, 1] for a selected one, the share of its gain that the other selected groups'
+    clusters keep (``cross_shares``, evoskill.fitness.cross_explained; none for one group),
+
+        t = sum_{g left out} r_g + sum_{g selected} s_g,        support = (1 + t) / (2 + t)
+
+    A group never explains itself here, so a passenger adds nothing. 1/2 when the selected
+    groups are not explained at all.
+    """
+    selected = set(selected)
+    best = max(gains[name] for name in selected)
+    if not best > 0:
+        return 0.5
+    t = sum(min(max(gain / best, 0.0), 1.0) for name, gain in gains.items() if name not in selected)
+    t += sum(min(max(cross_shares.get(name, 0.0), 0.0), 1.0) for name in selected)
+    return float((1 + t) / (2 + t))
