@@ -60,9 +60,10 @@ def test_selection_coherence_without_any_explained_group_is_zero():
     assert selection_coherence({"a": 0.0, "b": 0.0}, {"a"}) == 0.0
 
 
-def test_selection_coherence_rejects_unknown_groups():
-    with pytest.raises(ValueError, match="no gain"):
-        selection_coherence({"a": 1.0}, {"a", "z"})
+@pytest.mark.parametrize("score", [selection_coherence, lambda gains, selected: selection_support(gains, {}, selected)])
+def test_selection_scores_reject_unknown_groups(score):
+    with pytest.raises(ValueError, match=r"\['z'\] have no gain"):
+        score({"a": 1.0}, {"a", "z"})
 
 
 @settings(max_examples=80, deadline=None)

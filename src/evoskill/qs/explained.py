@@ -59,10 +59,7 @@ def selection_coherence(gains: dict[str, float], selected) -> float:
     when a left-out group is explained nearly as well as the selected ones (it belongs to the
     skill).
     """
-    selected = set(selected)
-    unknown = selected - set(gains)
-    if unknown:
-        raise ValueError(f"selected groups {sorted(unknown)} have no gain")
+    selected = _known(gains, selected)
     best = max(gains.values())
     if not best > 0:
         return 0.0
@@ -83,10 +80,18 @@ def selection_support(gains: dict[str, float], cross_shares: dict[str, float], s
     A group never explains itself here, so a passenger adds nothing. 1/2 when the selected
     groups are not explained at all.
     """
-    selected = set(selected)
+    selected = _known(gains, selected)
     best = max(gains[name] for name in selected)
     if not best > 0:
         return 0.5
     t = sum(min(max(gain / best, 0.0), 1.0) for name, gain in gains.items() if name not in selected)
     t += sum(min(max(cross_shares.get(name, 0.0), 0.0), 1.0) for name in selected)
     return float((1 + t) / (2 + t))
+
+
+def _known(gains: dict[str, float], selected) -> set[str]:
+    selected = set(selected)
+    unknown = selected - set(gains)
+    if unknown:
+        raise ValueError(f"selected groups {sorted(unknown)} have no gain")
+    return selected
