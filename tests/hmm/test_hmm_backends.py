@@ -200,16 +200,18 @@ def test_a_fit_its_scores_and_decoding_compile_one_kernel_per_state_count():
     assert len(_compiled._compile(11).shift_emissions.signatures) + len(_compiled._compile(11).lanes.signatures) == before
 
 
-@pytest.mark.parametrize("topology", ["ergodic", "left-right"])
-def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology):
+@pytest.mark.parametrize("topology, H", [("ergodic", 2), ("ergodic", 5), ("ergodic", 12),
+                                         ("left-right", 5)])
+def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology, H):
+    # the unrolled dense kernels carry their vectors in registers (_register_forward)
     from evoskill.hmm import _compiled
 
-    log_b, startprob, transmat, lengths = random_lanes(5, 2, S=3, T=60, H=5, topology=topology)
+    log_b, startprob, transmat, lengths = random_lanes(5, 2, S=3, T=60, H=H, topology=topology)
     chain = kernels.is_chain(transmat)
     results = []
-    for fixed in (5, 0):
-        gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, 5, 5)), np.empty((2, 3))
-        scratch = np.empty(_compiled.lane_scratch_size(60, 5))
+    for fixed in (H, 0):
+        gamma, xi_sum, loglik = np.empty_like(log_b), np.empty((2, H, H)), np.empty((2, 3))
+        scratch = np.empty(_compiled.lane_scratch_size(60, H))
         _compiled._compile(fixed).lanes(log_b, startprob, transmat, lengths, chain, True,
                                         gamma, xi_sum, loglik, scratch)
         results.append((gamma, xi_sum, loglik))

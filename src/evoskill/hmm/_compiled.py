@@ -30,7 +30,9 @@ if "numba" not in sys.modules:  # numba reads its thread count once, at import
 import numba
 import numpy as np
 from llvmlite import ir
+from numba.cpython.unsafe.tuple import tuple_setitem
 from numba.extending import intrinsic
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 UNDERFLOW = 1e-280  # the threshold of evoskill.hmm.kernels (this module must not import it)
 EXP_FLOOR = -700.0  # kernels.EXP_FLOOR: the kernels take exp(max(log_b, EXP_FLOOR))
@@ -384,6 +386,90 @@ def _scaled_backward(b, a, n, alpha, carried, gamma, counts, H):
     return True
 
 
+# ------------------------------------------------------------------ registers
+# The two recursions above for H known at compile time, with the vector carried from step to
+# step held in a tuple (rebuilt by tuple_setitem), which LLVM keeps in registers. The array
+# form reloads alpha[t - 1, i] for every j, since a store to alpha[t] might alias it: 72 loads
+# a step instead of 36 for H = 6. Same operations in the same order, so the same results to the
+# bit; forward and backward pass over 14,000 steps, H = 6: 13 -> 8 and 39 -> 29 ns per step
+# (measured).
+@_inline
+def _register_forward(b, log_b0, log_pi, a, n, alpha, carried, H):
+    """:func:`_scaled_forward` for a compile-time constant ``H``."""
+    loglik = _start(log_b0, log_pi, alpha[0])
+    if not np.isfinite(loglik):
+        return loglik, True
+    total = 1.0
+    previous = to_fixed_tuple(alpha[0], H)
+    for t in range(1, n):
+        carried[t] = total
+        current = previous
+        total = 0.0
+        for j in range(H):
+            predicted = 0.0
+            for i in range(H):
+                predicted += previous[i] * a[i, j]
+            value = predicted * b[t, j]
+            current = tuple_setitem(current, j, value)
+            total += value
+        if total < RESCALE_BELOW:
+            if total < UNDERFLOW:
+                return loglik, True
+            inverse = 1.0 / total
+            for j in range(H):
+                current = tuple_setitem(current, j, current[j] * inverse)
+            loglik += np.log(total)
+            carried[t] *= inverse
+            total = 1.0
+        for j in range(H):
+            alpha[t, j] = current[j]
+        previous = current
+    return loglik + np.log(total), False
+
+
+@_inline
+def _register_backward(b, a, n, alpha, carried, gamma, counts, H):
+    """:func:`_scaled_backward` for a compile-time constant ``H``."""
+    last = 0.0
+    for i in range(H):
+        last += alpha[n - 1, i]
+    if n > 1 and carried[n - 1] > PRECISION_LIMIT * last:
+        return False
+    for i in range(H):
+        gamma[n - 1, i] = alpha[n - 1, i] / last
+    beta = to_fixed_tuple(np.ones(H), H)
+    for t in range(n - 2, -1, -1):
+        u = beta
+        for j in range(H):
+            value = b[t + 1, j] * beta[j]
+            u = tuple_setitem(u, j, value)
+            b[t + 1, j] = value
+        beta_sum, norm, beta_max = 0.0, 0.0, 0.0
+        for i in range(H):
+            value = 0.0
+            for j in range(H):
+                value += a[i, j] * u[j]
+            beta = tuple_setitem(beta, i, value)
+            beta_sum += value
+            beta_max = max(beta_max, value)
+            norm += alpha[t, i] * value
+        if norm < UNDERFLOW or (t > 0 and carried[t] * beta_max > PRECISION_LIMIT * norm):
+            return False
+        inverse = 1.0 / norm
+        for i in range(H):
+            scaled = alpha[t, i] * inverse
+            alpha[t, i] = scaled
+            gamma[t, i] = scaled * beta[i]
+        if beta_sum < RESCALE_BELOW:
+            if beta_sum < UNDERFLOW:
+                return False
+            inverse = 1.0 / beta_sum
+            for i in range(H):
+                beta = tuple_setitem(beta, i, beta[i] * inverse)
+    counts += np.dot(alpha[:n - 1].T, b[1:n])
+    return True
+
+
 # ------------------------------------------------------------------ chains
 # Left-right and symmetric models move from position i only to i or i + 1: a step of their
 # recursions needs two terms per position, not H. The loops below are the scaled recursions
@@ -549,11 +635,17 @@ def _compile(fixed):
                 _exp_lane(log_b, k, s, n, b, scale)
                 if chain:
                     ll, failed = _chain_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried)
+                elif fixed:
+                    ll, failed = _register_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried,
+                                                   fixed)
                 else:
                     ll, failed = _scaled_forward(b, log_b[0, k, s], log_pi, a, n, alpha, carried, H)
                 if not failed and (posteriors or ll < np.log(n * H * H) + LOG_SAFE_MARGIN):
                     if chain:
                         failed = not _chain_backward(b, a, n, alpha, carried, lane_gamma, counts)
+                    elif fixed:
+                        failed = not _register_backward(b, a, n, alpha, carried, lane_gamma, counts,
+                                                        fixed)
                     else:
                         failed = not _scaled_backward(b, a, n, alpha, carried, lane_gamma, counts,
                                                       H)
