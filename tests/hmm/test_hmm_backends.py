@@ -207,6 +207,7 @@ def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology, H
     from evoskill.hmm import _compiled
 
     log_b, startprob, transmat, lengths = random_lanes(5, 2, S=3, T=60, H=H, topology=topology)
+    log_b[:, 1, 2] -= 800.0  # a lane whose scaled recursion underflows: recomputed in log space
     chain = kernels.is_chain(transmat)
     results = []
     for fixed in (H, 0):
@@ -215,6 +216,7 @@ def test_the_kernel_for_any_count_equals_the_unrolled_one_to_the_bit(topology, H
         _compiled._compile(fixed).lanes(log_b, startprob, transmat, lengths, chain, True,
                                         gamma, xi_sum, loglik, scratch)
         results.append((gamma, xi_sum, loglik))
+    assert np.isfinite(results[0][2]).all()
     for unrolled, generic in zip(*results):
         np.testing.assert_array_equal(generic, unrolled)
 
