@@ -321,7 +321,8 @@ def cross_explained(rca: RCA, features: Features, candidate: Candidate, dataset:
     blocks = [slice(a, b) for a, b in zip(bounds, bounds[1:])]
     # squared distance to each prototype on every column but g's, less |x|^2 (the same for all
     # prototypes): the sum over the other groups h of |c_h|^2 - 2 x_h . c_h
-    partial = [(centers[:, block] ** 2).sum(axis=1) - 2.0 * (X[:, block] @ centers[:, block].T) for block in blocks]
+    partial = [(centers[:, block] ** 2).sum(axis=1) - 2.0 * (X[:, block] @ centers[:, block].T)
+               for block in blocks]
     total = sum(partial)
     alone = qs.group_gains(own_labels, X, dict(zip(candidate.groups, blocks)))
     shares = {}

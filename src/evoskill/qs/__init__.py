@@ -15,6 +15,7 @@ __all__ = [
     "degenerate_reason", "determinacy", "distinctness", "dwell_times", "edit_distance",
     "filter_short_runs", "group_gains",
     "harden_memberships", "harden_posteriors", "likelihood_gain_score", "n_visited",
-    "occupancy", "recording_independence", "runs", "selection_coherence", "selection_support", "split", "symmetry",
+    "occupancy", "recording_independence", "runs", "selection_coherence", "selection_support",
+    "split", "symmetry",
     "transition_matrix", "transition_points", "transition_sparsity",
 ]
