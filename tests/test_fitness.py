@@ -275,11 +275,12 @@ def test_every_held_out_fold_trains_on_every_recording_and_each_sample_is_held_o
         held_out.append(held)
     # the held-out blocks of the folds cover every sample exactly once
     assert np.array_equal(np.sort(np.concatenate(held_out)), np.sort(X[:, 0]))
-    # the gain is the HMM's (0 here) minus one Gaussian's held-out log-likelihood, per value
+    # the gain is the HMM's (0 here) minus the held-out log-likelihood of the Gaussian of all
+    # samples, per value
     expected = 0.0
     for X_train, _ in fit.trained:
         X_test = X[~np.isin(X[:, 0], X_train[:, 0])]
-        expected -= gaussian_loglik(X_train, X_test, "diag", 1e-3)
+        expected -= gaussian_loglik(X, X_test, "diag", 1e-3)
     assert gain == pytest.approx(expected / X.size)
 
 
@@ -331,6 +332,35 @@ def test_a_held_out_state_the_training_half_never_saw_costs_a_bounded_amount(mon
     undefended = heldout_gain(features, fit, 2, "diag", scored=1)
     assert undefended < -1 < 0 < gain  # without it, one unseen posture swamps every other sample
 
+
+
+def test_a_walk_whose_held_out_blocks_sit_where_its_training_blocks_seldom_went_gains_no_more_than_its_postures():
+    # Two recordings of a channel pinned at one rail (0) or the other (5), with three excursions
+    # of 10 samples per half: the first fold trains on the halves pinned at 0 and holds out
+    # those pinned at 5. Against the Gaussian of the training blocks the held-out rail lies
+    # 4 sd away, and two states would gain by that Gaussian's failure; against the Gaussian of
+    # all samples they gain at most what two postures explain of the pooled spread.
+    rng = np.random.default_rng(3)
+
+    def half(rail, n=300):
+        x = np.full(n, rail)
+        for start in rng.choice(n // 10, 3, replace=False) * 10:
+            x[start:start + 10] = 5.0 - rail
+        return x
+
+    X = (np.r_[half(5.0), half(0.0), half(0.0), half(5.0)] + 0.2 * rng.standard_normal(1200))[:, None]
+    features = Features(X, np.array([600, 600]), ["r0", "r1"], None, None)
+
+    def fit(X_train, lengths):
+        return GaussianHMM(2, max_iter=30, random_state=0).fit(X_train, lengths)
+
+    gain = heldout_gain(features, fit, 2, "diag", scored=1)
+    two_postures = 0.5 * np.log(X.var() / 0.2**2)  # in-sample, with the true means and spread
+    assert 1 < gain <= two_postures
+    held_out, trained = np.r_[X[:300], X[900:]], np.r_[X[300:900]]
+    training_gaussian_loss = (gaussian_loglik(X, held_out, "diag", 1e-3)
+                              - gaussian_loglik(trained, held_out, "diag", 1e-3)) / held_out.size
+    assert training_gaussian_loss > 2  # what the training blocks' Gaussian would have added
 
 @pytest.mark.parametrize("pattern, expected", [([0, 1, 2], 1.0), ([0, 1, 0], 2 / 3)])
 def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(pattern, expected):
@@ -432,7 +462,7 @@ def test_scored_folds_fits_and_scores_the_first_folds_only():
     assert len(one.trained) == 1
     np.testing.assert_array_equal(one.trained[0][0], every.trained[0][0])  # the same first fold
     X_test = X[~np.isin(X[:, 0], one.trained[0][0][:, 0])]
-    assert first == pytest.approx(-gaussian_loglik(one.trained[0][0], X_test, "diag", 1e-3) / X_test.size)
+    assert first == pytest.approx(-gaussian_loglik(X, X_test, "diag", 1e-3) / X_test.size)
 
 
 def test_a_constrained_topology_is_scored_on_the_order_the_data_show():

@@ -369,8 +369,9 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
 
     Every recording is cut into ``folds * interleave`` equal blocks, and held-out fold ``f``
     holds block ``j`` of recording ``i`` when ``(j - i) mod folds == f``: each fold is scored
-    by an HMM and a single Gaussian (same covariance type) fitted on the other blocks
-    (neighbouring training blocks joined into one sequence). So every fold trains on every
+    by an HMM fitted on the other blocks (neighbouring training blocks joined into one
+    sequence), against the *baseline*: one Gaussian (same covariance type) fitted to all of
+    the candidate's samples, the held-out ones included. So every fold trains on every
     recording, and the gain measures whether the states generalise to unseen samples rather
     than whether whole recordings resemble each other: with few recordings (four wiping
     demonstrations) whole-recording folds scored every state count below one Gaussian
@@ -386,6 +387,14 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
     (tried as the default and not adopted: docs/scorer.md, "alternating held-out blocks"). A
     recording too short for blocks of ``min_block`` samples (a chain's positions) gets fewer
     blocks, at least ``folds``.
+
+    The baseline is the model without states at its best, so the gain counts only what the
+    states predict beyond the features' own spread. A baseline fitted on the training blocks
+    alone would fail wherever the held-out blocks lie where the training blocks seldom went (a
+    random walk, a drift, a channel pinned at one rail in one half and at the other in the
+    other), and the states would gain by that failure: a two-state model of such a walk read
+    9.9 nats per value against the training blocks' Gaussian, 0.38 against this one
+    (docs/scorer.md, 0.19.0). Where the halves share one distribution the two baselines agree.
 
     The HMM scores the held-out blocks with the baseline Gaussian mixed into every state at
     weight ``1 / (n_train + 1)`` (``GaussianHMM.with_background``; the chance of a sample
@@ -410,10 +419,10 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
                     (test if is_held else train).append(block)
         X_train, X_test = np.concatenate(train), np.concatenate(test)
         model = fit_hmm(X_train, [len(s) for s in train])
-        mean, covar = gaussian_fit(X_train, covariance, model.min_covar)
+        mean, covar = gaussian_fit(features.X, covariance, model.min_covar)
         defended = model.with_background(mean, covar, 1.0 / (len(X_train) + 1))
         hmm_loglik = defended.score(X_test, [len(s) for s in test])
-        gain += hmm_loglik - gaussian_loglik(X_train, X_test, covariance, model.min_covar)
+        gain += hmm_loglik - gaussian_loglik(features.X, X_test, covariance, model.min_covar)
         n_values += X_test.size
     return gain / n_values
 
