@@ -333,12 +333,11 @@ def test_a_held_out_state_the_training_half_never_saw_costs_a_bounded_amount(mon
     assert undefended < -1 < 0 < gain  # without it, one unseen posture swamps every other sample
 
 
-
-def test_a_walk_whose_held_out_blocks_sit_where_its_training_blocks_seldom_went_gains_no_more_than_its_postures():
+def test_a_walk_held_out_where_its_training_blocks_seldom_went_gains_no_more_than_its_postures():
     # Two recordings of a channel pinned at one rail (0) or the other (5), with three excursions
     # of 10 samples per half: the first fold trains on the halves pinned at 0 and holds out
     # those pinned at 5. Against the Gaussian of the training blocks the held-out rail lies
-    # 4 sd away, and two states would gain by that Gaussian's failure; against the Gaussian of
+    # 3 sd away, and two states would gain by that Gaussian's failure; against the Gaussian of
     # all samples they gain at most what two postures explain of the pooled spread.
     rng = np.random.default_rng(3)
 
@@ -361,6 +360,7 @@ def test_a_walk_whose_held_out_blocks_sit_where_its_training_blocks_seldom_went_
     training_gaussian_loss = (gaussian_loglik(X, held_out, "diag", 1e-3)
                               - gaussian_loglik(trained, held_out, "diag", 1e-3)) / held_out.size
     assert training_gaussian_loss > 2  # what the training blocks' Gaussian would have added
+
 
 @pytest.mark.parametrize("pattern, expected", [([0, 1, 2], 1.0), ([0, 1, 0], 2 / 3)])
 def test_merge_test_counts_a_chain_position_that_revisits_a_state_as_that_state(pattern, expected):
