@@ -74,8 +74,8 @@ def test_the_covariance_reaches_the_hmm_the_heldout_baseline_and_the_automaton(t
     d = seg.features.X.shape[1]
     assert seg.model.covariance == "full" and seg.model.covars_.shape == (3, d, d)
     baselines = []
-    gaussian = fitness.gaussian_loglik
-    monkeypatch.setattr(fitness, "gaussian_loglik", lambda *a: baselines.append(a[2]) or gaussian(*a))
+    gaussian = fitness.gaussian_fit
+    monkeypatch.setattr(fitness, "gaussian_fit", lambda *a: baselines.append(a[1]) or gaussian(*a))
     automaton = build(candidate, tiny_robonaut, Settings())
     assert baselines and set(baselines) == {"full"}  # the held-out Gaussian has the HMM's covariance type
     automaton.save(tmp_path / "a.json")

@@ -408,7 +408,7 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
     for sequence in features.sequences():
         rounds = min(interleave, max(1, len(sequence) // (folds * min_block)))
         blocks.append(np.array_split(sequence, folds * rounds))
-    gain, n_values = 0.0, 0
+    gain, n_values, baseline = 0.0, 0, None
     for fold in range(folds if scored is None else scored):
         train, test = [], []
         for i, parts in enumerate(blocks):
@@ -419,10 +419,11 @@ def heldout_gain(features: Features, fit_hmm, folds: int, covariance: str, score
                     (test if is_held else train).append(block)
         X_train, X_test = np.concatenate(train), np.concatenate(test)
         model = fit_hmm(X_train, [len(s) for s in train])
-        mean, covar = gaussian_fit(features.X, covariance, model.min_covar)
-        defended = model.with_background(mean, covar, 1.0 / (len(X_train) + 1))
+        if baseline is None:  # the same for every fold
+            baseline = gaussian_fit(features.X, covariance, model.min_covar)
+        defended = model.with_background(*baseline, 1.0 / (len(X_train) + 1))
         hmm_loglik = defended.score(X_test, [len(s) for s in test])
-        gain += hmm_loglik - gaussian_loglik(features.X, X_test, covariance, model.min_covar)
+        gain += hmm_loglik - gaussian_score(X_test, *baseline, covariance)
         n_values += X_test.size
     return gain / n_values
 
@@ -567,12 +568,17 @@ def gaussian_loglik(X_train: np.ndarray, X_test: np.ndarray, covariance: str, mi
 
     Variances (eigenvalues for full covariances) are floored at ``min_covar``, as in the HMM.
     """
-    mean, covar = gaussian_fit(X_train, covariance, min_covar)
-    centred, d = X_test - mean, X_train.shape[1]
+    return gaussian_score(X_test, *gaussian_fit(X_train, covariance, min_covar), covariance)
+
+
+def gaussian_score(X: np.ndarray, mean: np.ndarray, covar, covariance: str) -> float:
+    """Log-likelihood of ``X`` under one Gaussian, ``covar`` in the HMM's form for
+    ``covariance`` (as :func:`gaussian_fit` returns it)."""
+    centred, d = X - mean, X.shape[1]
     if covariance == "full":
         eigenvalues, vectors = np.linalg.eigh(covar)
         projected = centred @ vectors
     else:
         eigenvalues, projected = np.broadcast_to(covar, (d,)), centred
     log_norm = d * np.log(2 * np.pi) + np.log(eigenvalues).sum()
-    return float(-0.5 * (len(X_test) * log_norm + (projected**2 / eigenvalues).sum()))
+    return float(-0.5 * (len(X) * log_norm + (projected**2 / eigenvalues).sum()))
